@@ -1,0 +1,333 @@
+"""Compiled batch kernel: every episode of a generation, in parallel threads (numba).
+
+It implements exactly the model of docs/DESIGN.md (the reference is khepera_sim.simulator
+plus aem_behavior.states / episode): the same arithmetic in the same order, so it produces
+the same action sequences for the same seed and episode index. Each episode is independent
+and its noise is counter-based, so results do not depend on batching or thread count.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from aem_behavior.states import LIGHT_NEAR, LIGHT_UNIFORM_SPREAD, OBSTACLE_DISTANCE
+from khepera_sim.noise import GOLDEN, MIX_1, MIX_2
+from khepera_sim.simulator import (
+    CONTACT_SKIN,
+    ESCAPE_TURN,
+    IR_BACKOFF,
+    LIGHT_COS_HALF_ANGLE,
+    LIGHT_DARK,
+    LIGHT_FLOOR,
+    STEP_DISTANCE,
+    TURN_ANGLE,
+)
+
+_U30 = np.uint64(30)
+_U27 = np.uint64(27)
+_U31 = np.uint64(31)
+_U11 = np.uint64(11)
+_MIX_1 = np.uint64(MIX_1)
+_MIX_2 = np.uint64(MIX_2)
+_GOLDEN = np.uint64(GOLDEN)
+_DRAWS_PER_STEP = np.uint64(32)
+_ONE = np.uint64(1)
+_UNIT = 2.0**-53
+_OBSTACLE = np.float32(OBSTACLE_DISTANCE)
+_INF = math.inf
+
+# Parameter vector layout (see `pack_params`).
+P_RADIUS, P_WHEEL_BASE, P_PERIOD, P_IR_RANGE, P_RESOLUTION = 0, 1, 2, 3, 4
+P_MOTOR, P_TURN, P_IR, P_LIGHT, P_HOME, P_REACH = 5, 6, 7, 8, 9, 10
+PARAM_COUNT = 11
+
+
+@njit(cache=True, inline="always")
+def _mix64(z):
+    z = (z ^ (z >> _U30)) * _MIX_1
+    z = (z ^ (z >> _U27)) * _MIX_2
+    return z ^ (z >> _U31)
+
+
+@njit(cache=True, inline="always")
+def _factor(key, noise, step, draw, amplitude):
+    if not noise:
+        return 1.0
+    counter = np.uint64(step) * _DRAWS_PER_STEP + np.uint64(draw) + _ONE
+    unit = float(_mix64(key + counter * _GOLDEN) >> _U11) * _UNIT
+    low = 1.0 - amplitude
+    return low + ((1.0 + amplitude) - low) * unit
+
+
+@njit(cache=True, inline="always")
+def _segment_distance_sq(px, py, x1, y1, x2, y2):
+    ex, ey = x2 - x1, y2 - y1
+    length_sq = ex * ex + ey * ey
+    t = ((px - x1) * ex + (py - y1) * ey) / length_sq
+    t = min(1.0, max(0.0, t))
+    cx, cy = x1 + t * ex - px, y1 + t * ey - py
+    return cx * cx + cy * cy
+
+
+@njit(cache=True, inline="always")
+def _ray_hit(px, py, ux, uy, x1, y1, x2, y2, length):
+    """Distance along the ray (unit direction) to the segment, or +inf beyond `length`."""
+    ex, ey = x2 - x1, y2 - y1
+    denominator = ux * ey - uy * ex
+    if denominator == 0.0:
+        return _INF
+    wx, wy = x1 - px, y1 - py
+    t = (wx * ey - wy * ex) / denominator
+    s = (wx * uy - wy * ux) / denominator
+    if t < 0.0 or t > length or s < 0.0 or s > 1.0:
+        return _INF
+    return t
+
+
+@njit(cache=True, inline="always")
+def _circle_hit(px, py, ux, uy, cx, cy, radius):
+    """Distance along the unit ray until a circle of `radius` at p touches point c."""
+    wx, wy = px - cx, py - cy
+    b = wx * ux + wy * uy
+    c = wx * wx + wy * wy - radius * radius
+    if b > 0.0:
+        return _INF
+    discriminant = b * b - c
+    if discriminant < 0.0:
+        return _INF
+    return max(0.0, -b - math.sqrt(discriminant))
+
+
+@njit(cache=True, inline="always")
+def _sweep_hit(px, py, ux, uy, radius, x1, y1, x2, y2):
+    """Distance along the unit ray at which a moving circle first touches the segment."""
+    ex, ey = x2 - x1, y2 - y1
+    length = math.sqrt(ex * ex + ey * ey)
+    nx, ny = -ey / length, ex / length
+    offset = (px - x1) * nx + (py - y1) * ny
+    rate = ux * nx + uy * ny
+    best = _INF
+    if offset < 0.0:
+        offset, rate = -offset, -rate
+    if rate < 0.0:
+        t = max(0.0, (offset - radius) / -rate)
+        qx, qy = px + ux * t - x1, py + uy * t - y1
+        along = (qx * ex + qy * ey) / length
+        if 0.0 <= along <= length:
+            best = t
+    best = min(best, _circle_hit(px, py, ux, uy, x1, y1, radius))
+    return min(best, _circle_hit(px, py, ux, uy, x2, y2, radius))
+
+
+@njit(cache=True, inline="always")
+def _occluded(px, py, lx, ly, segments, first, last):
+    dx, dy = lx - px, ly - py
+    for j in range(first, last):
+        x1, y1, x2, y2 = segments[j, 0], segments[j, 1], segments[j, 2], segments[j, 3]
+        ex, ey = x2 - x1, y2 - y1
+        denominator = dx * ey - dy * ex
+        if denominator == 0.0:
+            continue
+        wx, wy = x1 - px, y1 - py
+        t = (wx * ey - wy * ex) / denominator
+        s = (wx * dy - wy * dx) / denominator
+        if 0.0 <= t <= 1.0 and 0.0 <= s <= 1.0:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _run_episode(
+    genome, key, noise, start, segments, seg_first, seg_last, lamps, lamp_first, lamp_last,
+    sensors, params, s_max, actions_out, trace_out, record_trace,
+):
+    radius = params[P_RADIUS]
+    wheel_base = params[P_WHEEL_BASE]
+    period = params[P_PERIOD]
+    ir_range = params[P_IR_RANGE]
+    resolution = params[P_RESOLUTION]
+    home_radius = params[P_HOME]
+    reach_sq = params[P_REACH] * params[P_REACH]
+    ray_length = IR_BACKOFF + ir_range
+    linear = STEP_DISTANCE / period
+    angular_left = TURN_ANGLE / period
+    angular_right = -TURN_ANGLE / period
+    angular_escape = ESCAPE_TURN / period
+
+    x, y, heading = start[0], start[1], start[2]
+    odom_x, odom_y, odom_h = 0.0, 0.0, 0.0
+    travel_left, travel_right = 0.0, 0.0
+    counts_left, counts_right = 0, 0
+    escaped = False
+    homed = False
+    near = np.empty(seg_last - seg_first, dtype=np.int64)
+    near_count = 0
+    near_valid = False
+    ranges = np.empty(8, dtype=np.float32)
+    light = np.empty(8)
+    if record_trace:
+        trace_out[0, 0], trace_out[0, 1], trace_out[0, 2] = x, y, heading
+    step = 0
+    while step < s_max:
+        if not near_valid:
+            near_count = 0
+            for j in range(seg_first, seg_last):
+                if _segment_distance_sq(
+                    x, y, segments[j, 0], segments[j, 1], segments[j, 2], segments[j, 3]
+                ) <= reach_sq:
+                    near[near_count] = j
+                    near_count += 1
+            near_valid = True
+        # Observe: IR on S0, S2, S3, S5 and light on S0, S2, S3, S5, S6, S7 (the state's).
+        cos_h, sin_h = math.cos(heading), math.sin(heading)
+        for index in range(8):
+            if index == 1 or index == 4:
+                continue
+            sx, sy, ax, ay = sensors[index, 0], sensors[index, 1], sensors[index, 2], sensors[
+                index, 3
+            ]
+            px = x + cos_h * sx - sin_h * sy
+            py = y + sin_h * sx + cos_h * sy
+            ux = cos_h * ax - sin_h * ay
+            uy = sin_h * ax + cos_h * ay
+            if index != 6 and index != 7:
+                bx, by = px - ux * IR_BACKOFF, py - uy * IR_BACKOFF
+                hit = _INF
+                for k in range(near_count):
+                    j = near[k]
+                    hit = min(
+                        hit,
+                        _ray_hit(
+                            bx, by, ux, uy, segments[j, 0], segments[j, 1], segments[j, 2],
+                            segments[j, 3], ray_length,
+                        ),
+                    )
+                distance = _INF if hit == _INF else max(0.0, hit - IR_BACKOFF)
+                noisy = distance * _factor(key, noise, step, 2 + index, params[P_IR])
+                if noisy > ir_range:
+                    noisy = _INF
+                ranges[index] = np.float32(noisy)
+            drop = 0.0
+            for m in range(lamp_first, lamp_last):
+                lx, ly, lamp_range, strength = lamps[m, 0], lamps[m, 1], lamps[m, 2], lamps[m, 3]
+                dx, dy = lx - px, ly - py
+                lamp_distance = math.sqrt(dx * dx + dy * dy)
+                if lamp_distance >= lamp_range or lamp_distance == 0.0:
+                    continue
+                cos_angle = (dx * ux + dy * uy) / lamp_distance
+                if cos_angle <= LIGHT_COS_HALF_ANGLE:
+                    continue
+                if _occluded(px, py, lx, ly, segments, seg_first, seg_last):
+                    continue
+                half = math.sqrt((1.0 + cos_angle) / 2.0)
+                gain = 4.0 * half * half * half - 3.0 * half
+                drop += gain * (lamp_range - lamp_distance) / lamp_range * strength
+            light[index] = max(LIGHT_FLOOR, LIGHT_DARK - drop) * _factor(
+                key, noise, step, 10 + index, params[P_LIGHT]
+            )
+        # State (aem_behavior.states).
+        front = 0 if (ranges[2] < _OBSTACLE or ranges[3] < _OBSTACLE) else 1
+        left = 0 if ranges[0] < _OBSTACLE else 1
+        right = 0 if ranges[5] < _OBSTACLE else 1
+        level_front = (light[2] + light[3]) / 2.0
+        level_back = (light[6] + light[7]) / 2.0
+        brightest = min(min(level_front, light[0]), min(light[5], level_back))
+        darkest = max(max(level_front, light[0]), max(light[5], level_back))
+        if darkest - brightest < LIGHT_UNIFORM_SPREAD:
+            light_state = 8
+        else:
+            if level_front == brightest:
+                direction = 0
+            elif light[0] == brightest:
+                direction = 1
+            elif light[5] == brightest:
+                direction = 2
+            else:
+                direction = 3
+            light_state = direction * 2 + (1 if brightest < LIGHT_NEAR else 0)
+        state = (front * 4 + left * 2 + right) * 9 + light_state
+        action = genome[state] + 1
+        actions_out[step] = action
+        # Act (KheperaSim.step_twist for the discrete actions).
+        moved = 0.0
+        rotation = 0.0
+        if action == 1:
+            distance = linear * period * _factor(key, noise, step, 0, params[P_MOTOR])
+            ux, uy = math.cos(heading) * 1.0, math.sin(heading) * 1.0
+            hit = _INF
+            for k in range(near_count):
+                j = near[k]
+                hit = min(
+                    hit,
+                    _sweep_hit(
+                        x, y, ux, uy, radius, segments[j, 0], segments[j, 1], segments[j, 2],
+                        segments[j, 3],
+                    ),
+                )
+            travel = distance if hit > distance else min(distance, max(0.0, hit - CONTACT_SKIN))
+            x += ux * travel
+            y += uy * travel
+            moved = travel
+            near_valid = travel == 0.0
+        else:
+            if action == 2:
+                angular = angular_left
+            elif action == 3:
+                angular = angular_right
+            else:
+                angular = angular_escape
+            rotation = angular * period * _factor(key, noise, step, 1, params[P_TURN])
+            heading += rotation
+        # Odometry (KheperaSim._update_odometry).
+        half_base = wheel_base / 2.0
+        travel_left += moved - rotation * half_base
+        travel_right += moved + rotation * half_base
+        new_left = math.floor(travel_left / resolution + 0.5)
+        new_right = math.floor(travel_right / resolution + 0.5)
+        wheel_left = (new_left - counts_left) * resolution
+        wheel_right = (new_right - counts_right) * resolution
+        counts_left, counts_right = new_left, new_right
+        centre = (wheel_left + wheel_right) / 2.0
+        turn = (wheel_right - wheel_left) / wheel_base
+        mid = odom_h + turn / 2.0
+        odom_x += centre * math.cos(mid)
+        odom_y += centre * math.sin(mid)
+        odom_h += turn
+        step += 1
+        if record_trace:
+            trace_out[step, 0], trace_out[step, 1], trace_out[step, 2] = x, y, heading
+        # Homing (aem_behavior.episode.HomingMonitor).
+        home_distance = math.sqrt(odom_x * odom_x + odom_y * odom_y)
+        if home_distance > home_radius:
+            escaped = True
+        elif escaped and home_distance < home_radius:
+            homed = True
+            break
+    return step, escaped, homed
+
+
+@njit(cache=True, parallel=True)
+def run_batch(
+    genomes, genome_of, env_of, keys, noise, starts, segments, seg_offsets, lamps, lamp_offsets,
+    sensors, params, s_max, actions, lengths, escaped, homed, traces, record_trace,
+):
+    """Run every episode e: genome genomes[genome_of[e]] in environment env_of[e]."""
+    for e in prange(len(keys)):
+        env = env_of[e]
+        length, did_escape, did_home = _run_episode(
+            genomes[genome_of[e]], keys[e], noise, starts[env], segments, seg_offsets[env],
+            seg_offsets[env + 1], lamps, lamp_offsets[env], lamp_offsets[env + 1], sensors,
+            params, s_max, actions[e], traces[e], record_trace,
+        )
+        lengths[e] = length
+        escaped[e] = did_escape
+        homed[e] = did_home
+
+
+def set_threads(count: int) -> None:
+    """Use `count` kernel threads (results do not depend on it)."""
+    numba.set_num_threads(count)
