@@ -23,6 +23,7 @@ from khepera_sim.simulator import (
     LIGHT_COS_HALF_ANGLE,
     LIGHT_DARK,
     LIGHT_FLOOR,
+    SLIDE_MIN,
     STEP_DISTANCE,
     TURN_ANGLE,
 )
@@ -104,23 +105,47 @@ def _circle_hit(px, py, ux, uy, cx, cy, radius):
 
 @njit(cache=True, inline="always")
 def _sweep_hit(px, py, ux, uy, radius, x1, y1, x2, y2):
-    """Distance along the unit ray at which a moving circle first touches the segment."""
+    """First contact of a circle moving along the unit ray with a segment: (t, nx, ny).
+
+    The normal points from the wall to the circle's centre at contact.
+    """
     ex, ey = x2 - x1, y2 - y1
     length = math.sqrt(ex * ex + ey * ey)
     nx, ny = -ey / length, ex / length
     offset = (px - x1) * nx + (py - y1) * ny
-    rate = ux * nx + uy * ny
-    best = _INF
     if offset < 0.0:
-        offset, rate = -offset, -rate
+        nx, ny, offset = -nx, -ny, -offset
+    rate = ux * nx + uy * ny
+    best, best_nx, best_ny = _INF, 0.0, 0.0
     if rate < 0.0:
         t = max(0.0, (offset - radius) / -rate)
         qx, qy = px + ux * t - x1, py + uy * t - y1
         along = (qx * ex + qy * ey) / length
         if 0.0 <= along <= length:
-            best = t
-    best = min(best, _circle_hit(px, py, ux, uy, x1, y1, radius))
-    return min(best, _circle_hit(px, py, ux, uy, x2, y2, radius))
+            best, best_nx, best_ny = t, nx, ny
+    for cx, cy in ((x1, y1), (x2, y2)):
+        t = _circle_hit(px, py, ux, uy, cx, cy, radius)
+        if t < best:
+            qx, qy = px + ux * t - cx, py + uy * t - cy
+            norm = math.sqrt(qx * qx + qy * qy)
+            best, best_nx, best_ny = t, qx / norm, qy / norm
+    return best, best_nx, best_ny
+
+
+@njit(cache=True, inline="always")
+def _sweep(x, y, ux, uy, length, radius, segments, near, near_count):
+    """KheperaSim._sweep: (travel, hit, nx, ny) of the body moving along the unit vector."""
+    best, best_nx, best_ny = _INF, 0.0, 0.0
+    for k in range(near_count):
+        j = near[k]
+        t, nx, ny = _sweep_hit(
+            x, y, ux, uy, radius, segments[j, 0], segments[j, 1], segments[j, 2], segments[j, 3]
+        )
+        if t < best:
+            best, best_nx, best_ny = t, nx, ny
+    if best > length:
+        return length, False, 0.0, 0.0
+    return min(length, max(0.0, best - CONTACT_SKIN)), True, best_nx, best_ny
 
 
 @njit(cache=True, inline="always")
@@ -256,23 +281,25 @@ def _run_episode(
         moved = 0.0
         rotation = 0.0
         if action == 1:
+            # KheperaSim._move: sweep, then slide once along the wall it meets.
             distance = linear * period * _factor(key, noise, step, 0, params[P_MOTOR])
             ux, uy = math.cos(heading) * 1.0, math.sin(heading) * 1.0
-            hit = _INF
-            for k in range(near_count):
-                j = near[k]
-                hit = min(
-                    hit,
-                    _sweep_hit(
-                        x, y, ux, uy, radius, segments[j, 0], segments[j, 1], segments[j, 2],
-                        segments[j, 3],
-                    ),
-                )
-            travel = distance if hit > distance else min(distance, max(0.0, hit - CONTACT_SKIN))
+            travel, hit, nx, ny = _sweep(x, y, ux, uy, distance, radius, segments, near, near_count)
             x += ux * travel
             y += uy * travel
             moved = travel
-            near_valid = travel == 0.0
+            if hit:
+                remaining = distance - travel
+                into = ux * nx + uy * ny
+                sx, sy = (ux - into * nx) * remaining, (uy - into * ny) * remaining
+                slide = math.sqrt(sx * sx + sy * sy)
+                if slide > SLIDE_MIN:
+                    tx, ty = sx / slide, sy / slide
+                    slid, _, _, _ = _sweep(x, y, tx, ty, slide, radius, segments, near, near_count)
+                    x += tx * slid
+                    y += ty * slid
+                    moved = travel + slid * (tx * ux + ty * uy)
+            near_valid = False
         else:
             if action == 2:
                 angular = angular_left

@@ -44,6 +44,7 @@ TURN_ANGLE = math.pi / 6.0  # rad, A2 / A3
 ESCAPE_TURN = math.pi  # rad, A4 (counter-clockwise)
 
 CONTACT_SKIN = 1e-6  # m kept between body and wall after a stop at contact
+SLIDE_MIN = 1e-9  # m: a shorter slide (a head-on hit) is not attempted
 IR_BACKOFF = 0.005  # m the IR ray starts behind the sensor (see DESIGN.md)
 ARC_MAX_CHORD = 0.001  # m per sub-step of a combined linear + angular command
 ARC_MAX_TURN = math.radians(5.0)
@@ -184,12 +185,19 @@ class KheperaSim:
         """Execute one discrete action A1..A4 (given as 1..4)."""
         return self.step_twist(*action_twist(action, self.params))
 
-    def step_twist(self, linear: float, angular: float) -> Observation:
-        """Hold (linear m/s, angular rad/s) for one control period; stop at walls."""
+    def step_twist(
+        self, linear: float, angular: float, duration: float | None = None
+    ) -> Observation:
+        """Hold (linear m/s, angular rad/s) for `duration` (default: one control period).
+
+        The body stops at walls; it never overlaps one.
+        """
         if not (math.isfinite(linear) and math.isfinite(angular)):
             raise ValueError(f"twist: expected finite values, got ({linear}, {angular})")
         params = self.params
-        period = params.control_period
+        period = params.control_period if duration is None else duration
+        if not (math.isfinite(period) and period > 0):
+            raise ValueError(f"duration: expected a finite value > 0 s, got {duration!r}")
         distance = linear * period * self._noise.factor(self._step, DRAW_LINEAR, params.motor_noise)
         rotation = angular * period * self._noise.factor(self._step, DRAW_ANGULAR, params.turn_noise)
         if angular == 0.0:
@@ -221,23 +229,50 @@ class KheperaSim:
         return moved
 
     def _move(self, distance: float) -> float:
-        """Move straight by `distance` (negative: backwards) until contact; return travel."""
+        """Move straight by `distance` (negative: backwards), sliding along a wall it meets.
+
+        Returns the travel along the heading, which is what the wheels roll (the lateral
+        part of a slide is wheel slip the encoders do not see).
+        """
         if distance == 0.0:
             return 0.0
         sign = 1.0 if distance > 0 else -1.0
-        dx = math.cos(self._heading) * sign
-        dy = math.sin(self._heading) * sign
+        ux = math.cos(self._heading) * sign
+        uy = math.sin(self._heading) * sign
         length = abs(distance)
+        travel, normal = self._sweep(ux, uy, length)
+        if normal is None:
+            return sign * travel
+        # Slide: the rest of the displacement, less its component into the wall.
+        remaining = length - travel
+        into = ux * normal[0] + uy * normal[1]
+        sx, sy = (ux - into * normal[0]) * remaining, (uy - into * normal[1]) * remaining
+        slide = math.sqrt(sx * sx + sy * sy)
+        if slide <= SLIDE_MIN:
+            return sign * travel
+        tx, ty = sx / slide, sy / slide
+        slid, _ = self._sweep(tx, ty, slide)
+        return sign * (travel + slid * (tx * ux + ty * uy))
+
+    def _sweep(self, ux: float, uy: float, length: float) -> tuple[float, tuple | None]:
+        """Move the body along the unit vector up to `length`; stop short of a wall.
+
+        Returns the distance travelled and the wall's normal if it stopped at one.
+        """
         hit = self._space.segment_query_first(
             (self._x, self._y),
-            (self._x + dx * length, self._y + dy * length),
+            (self._x + ux * length, self._y + uy * length),
             self.params.robot_radius,
             _ALL_SHAPES,
         )
-        travel = length if hit is None else min(length, max(0.0, hit.alpha * length - CONTACT_SKIN))
-        self._x += dx * travel
-        self._y += dy * travel
-        return sign * travel
+        if hit is None:
+            travel, normal = length, None
+        else:
+            travel = min(length, max(0.0, hit.alpha * length - CONTACT_SKIN))
+            normal = (hit.normal.x, hit.normal.y)
+        self._x += ux * travel
+        self._y += uy * travel
+        return travel, normal
 
     def _update_odometry(self, moved: float, rotation: float) -> None:
         params = self.params

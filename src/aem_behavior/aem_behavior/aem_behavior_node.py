@@ -1,0 +1,226 @@
+"""ROS 2 shell of the AEM behaviour: sensors -> state -> genome -> cmd_vel, with homing."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import rclpy
+from aem_interfaces.msg import ActionStep, EpisodeResult
+from aem_interfaces.srv import StartEpisode
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Illuminance, Range
+
+from aem_behavior.episode import HOME_RADIUS, S_MAX, HomingMonitor
+from aem_behavior.genome import GenomeError, genome_action, validate_genome
+from aem_behavior.library import builtin_genome
+from aem_behavior.states import state_index
+from khepera_sim.simulator import SENSOR_COUNT, SimParams, action_twist
+
+RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+ACTION_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+FRAME_SLOTS = 2 * SENSOR_COUNT + 1  # ps0..7, ls0..7, odom
+ODOM_SLOT = 2 * SENSOR_COUNT
+MAX_PENDING_FRAMES = 16  # frames kept while idle or waiting for a late topic
+
+
+class SensorFrame:
+    """The readings of one simulation step, collected from 17 topics by header stamp."""
+
+    def __init__(self) -> None:
+        self.ir_range = np.full(SENSOR_COUNT, np.inf, dtype=np.float32)
+        self.ambient = np.zeros(SENSOR_COUNT)
+        self.odom = (0.0, 0.0)
+        self.filled = [False] * FRAME_SLOTS
+
+    @property
+    def complete(self) -> bool:
+        return all(self.filled)
+
+
+def stamp_key(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+class BehaviorNode(Node):
+    """Acts on every complete sensor frame while an episode runs; announces its end."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("aem_behavior_node", **kwargs)
+        self.declare_parameter(
+            "genome",
+            [int(g) for g in builtin_genome("wall_following")],
+            ParameterDescriptor(
+                type=ParameterType.PARAMETER_INTEGER_ARRAY,
+                description="72 genes in 0..3 (A1..A4), one per state",
+            ),
+        )
+        self.declare_parameter("s_max", S_MAX)
+        self.declare_parameter("home_radius", HOME_RADIUS)
+        self.declare_parameter("control_period", 0.1)
+        self.add_on_set_parameters_callback(self.parameters_callback)
+        self._genome = validate_genome(self.get_parameter("genome").value, "genome parameter")
+
+        for index in range(SENSOR_COUNT):
+            self.create_subscription(
+                Range, f"ps{index}", self._range_callback(index), RELIABLE
+            )
+            self.create_subscription(
+                Illuminance, f"ls{index}", self._light_callback(index), RELIABLE
+            )
+        self.create_subscription(Odometry, "odom", self.odom_callback, RELIABLE)
+        self._cmd_publisher = self.create_publisher(Twist, "cmd_vel", RELIABLE)
+        self._action_publisher = self.create_publisher(ActionStep, "action", ACTION_QOS)
+        self._result_publisher = self.create_publisher(EpisodeResult, "episode_result", RELIABLE)
+        self.create_service(StartEpisode, "start_episode", self.start_episode_callback)
+
+        self._frames: dict[int, SensorFrame] = {}
+        self._running = False
+        self._episode_counter = 0
+        self._start_key = 0
+        self._last_key = -1
+        self._request = StartEpisode.Request()
+        self._monitor = HomingMonitor()
+        self._actions: list[int] = []
+        self._s_max = S_MAX
+
+    def parameters_callback(self, parameters) -> SetParametersResult:
+        for parameter in parameters:
+            if parameter.name == "genome":
+                try:
+                    genome = validate_genome(list(parameter.value), "genome parameter")
+                except (GenomeError, TypeError) as error:
+                    return SetParametersResult(successful=False, reason=str(error))
+                self._genome = genome
+            elif parameter.name == "s_max" and not (
+                isinstance(parameter.value, int) and parameter.value >= 1
+            ):
+                return SetParametersResult(
+                    successful=False, reason=f"s_max: expected an integer >= 1, got {parameter.value!r}"
+                )
+            elif parameter.name in ("home_radius", "control_period") and not (
+                isinstance(parameter.value, float) and parameter.value > 0
+            ):
+                return SetParametersResult(
+                    successful=False,
+                    reason=f"{parameter.name}: expected a float > 0, got {parameter.value!r}",
+                )
+        return SetParametersResult(successful=True)
+
+    def start_episode_callback(self, request, response):
+        """Arm the behaviour: act from the frame stamped `start_stamp` (zero: the next one)."""
+        self._running = True
+        self._episode_counter += 1
+        self._request = request
+        self._start_key = stamp_key(request.start_stamp)
+        self._monitor = HomingMonitor(self.get_parameter("home_radius").value)
+        self._actions = []
+        self._s_max = request.s_max or self.get_parameter("s_max").value
+        response.success = True
+        response.message = f"episode {self._episode_counter} started (s_max {self._s_max})"
+        for key in sorted(self._frames):
+            self._try_act(key)
+        return response
+
+    def _range_callback(self, index: int):
+        def callback(message: Range) -> None:
+            frame, key = self._frame(message.header.stamp)
+            frame.ir_range[index] = message.range
+            self._fill(frame, key, index)
+
+        return callback
+
+    def _light_callback(self, index: int):
+        def callback(message: Illuminance) -> None:
+            frame, key = self._frame(message.header.stamp)
+            frame.ambient[index] = message.illuminance
+            self._fill(frame, key, SENSOR_COUNT + index)
+
+        return callback
+
+    def odom_callback(self, message: Odometry) -> None:
+        frame, key = self._frame(message.header.stamp)
+        frame.odom = (message.pose.pose.position.x, message.pose.pose.position.y)
+        self._fill(frame, key, ODOM_SLOT)
+
+    def _frame(self, stamp) -> tuple[SensorFrame, int]:
+        key = stamp_key(stamp)
+        frame = self._frames.get(key)
+        if frame is None:
+            frame = self._frames[key] = SensorFrame()
+            if len(self._frames) > MAX_PENDING_FRAMES:
+                del self._frames[min(self._frames)]
+        return frame, key
+
+    def _fill(self, frame: SensorFrame, key: int, slot: int) -> None:
+        frame.filled[slot] = True
+        if frame.complete:
+            self._try_act(key)
+
+    def _try_act(self, key: int) -> None:
+        frame = self._frames.get(key)
+        if not (self._running and frame is not None and frame.complete):
+            return
+        if key < self._start_key or key <= self._last_key:
+            return
+        self._frames = {k: f for k, f in self._frames.items() if k > key}
+        self._last_key = key
+        if self._actions and self._monitor.update(*frame.odom):
+            self._finish()
+            return
+        if len(self._actions) >= self._s_max:
+            self._finish()
+            return
+        state = state_index(frame.ir_range, frame.ambient)
+        action = genome_action(self._genome, state)
+        self._actions.append(action)
+        step = ActionStep(
+            episode=self._episode_counter, step=len(self._actions) - 1, state=state, action=action
+        )
+        step.header.stamp.sec, step.header.stamp.nanosec = divmod(key, 1_000_000_000)
+        self._action_publisher.publish(step)
+        linear, angular = action_twist(
+            action, SimParams(control_period=self.get_parameter("control_period").value)
+        )
+        twist = Twist()
+        twist.linear.x, twist.angular.z = linear, angular
+        self._cmd_publisher.publish(twist)
+
+    def _finish(self) -> None:
+        self._running = False
+        request = self._request
+        result = EpisodeResult(
+            environment=request.environment,
+            seed=request.seed,
+            episode=request.episode,
+            length=len(self._actions),
+            escaped=self._monitor.escaped,
+            homed=self._monitor.homed,
+            actions=self._actions,
+        )
+        result.header.stamp = self.get_clock().now().to_msg()
+        self._result_publisher.publish(result)
+        self.get_logger().info(
+            f"episode {self._episode_counter} ended: {result.length} actions, "
+            f"escaped={result.escaped}, homed={result.homed}"
+        )
+
+
+def main(args=None) -> None:
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = BehaviorNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

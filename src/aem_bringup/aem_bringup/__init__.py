@@ -1,0 +1,1 @@
+"""Bring-up of the AEM-GA graph: the aem command, launch file and configuration."""

@@ -1,0 +1,1 @@
+"""Genome evolver: GA operators and loop, fitness, fast kernel, evaluators, ROS node."""

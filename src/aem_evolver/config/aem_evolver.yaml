@@ -1,0 +1,3 @@
+# Default parameters of aem_evolver_node; launch files load this file.
+aem_evolver_node:
+  ros__parameters: {}

@@ -1,0 +1,417 @@
+"""ROS 2 shell of the environment recognizer: action stream in, 1-NN case base behind services.
+
+The node collects the symbols of the running episode from ``action`` (one ActionStep per
+control period, keyed by its ``episode`` counter: a new counter starts a new sequence) and
+closes the episode when ``episode_result`` arrives. The closed episode's sequence is the
+"last sequence", used by ``store_case`` and ``classify`` when a request has no actions.
+
+Choice: the last sequence is ``EpisodeResult.actions`` (the behaviour's complete record, one
+atomic message); the collected symbols are the fallback when the result carries no actions,
+and the cross-check. The collected stream can be short when the result is handled: the
+executor takes one message per ready subscription per wait, so a backlog of ActionSteps may
+still be queued behind the result, and a lost message is never repeated. Late symbols with
+the same counter still count: the comparison waits until the collection is as long as the
+result, or until the next episode begins, and a warning names the difference.
+
+Parameters (defaults in config/aem_recognizer.yaml):
+
+- ``padding``: 'zeros' or 'last', how the shorter of two chain codes is extended. A change
+  rebuilds the case base with the new padding; any other value is rejected with a reason.
+- ``case_base``: path of a case-base file; if non-empty it is loaded at start-up (a bad file
+  stops start-up with the loader's message) and whenever the parameter is set (a bad file is
+  rejected and the current cases are kept). Setting it to '' keeps the current cases.
+
+``store_case`` with no actions stores the last sequence, and then an empty environment means
+the last episode's environment; a request with its own actions keeps its environment as given.
+
+The node's ``padding`` parameter wins over the padding recorded in a loaded file (a warning
+says so when they differ); ``save_cases`` writes the node's padding. ``save_cases`` and
+``load_cases`` with an empty path use the ``case_base`` parameter's path.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Sequence
+
+import rclpy
+from aem_interfaces.msg import ActionStep, EpisodeResult
+from aem_interfaces.srv import CaseBaseFile, Classify, ListCases, StoreCase
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+
+from aem_recognizer.case_base import CaseBase, CaseBaseError, EmptyCaseBaseError
+from aem_recognizer.chain_code import A1, A4, Padding, as_padding, format_actions
+
+NODE_NAME = 'aem_recognizer_node'
+
+# Every action counts, so the stream is reliable with room for a burst of a fast lock-step run.
+ACTION_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=100,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+RESULT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+_PADDINGS = ', '.join(repr(p.value) for p in Padding)
+
+
+class RecognizerStartupError(RuntimeError):
+    """The node cannot start: a bad parameter value or an unreadable case-base file."""
+
+
+class _Collection:
+    """The symbols collected for one episode counter, and the result that closed it."""
+
+    def __init__(self, episode: int) -> None:
+        self.episode = episode
+        self.symbols: list[int] = []
+        self.result_actions: tuple[int, ...] | None = None  # set when a result closes it
+        self.checked = False
+
+
+class RecognizerNode(Node):
+    """Collects action sequences and answers store/classify/list/clear/save/load requests."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.declare_parameter('padding', Padding.ZEROS.value, ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING,
+            description='how the shorter of two chain codes is padded before comparing',
+            additional_constraints=f'one of {_PADDINGS}'))
+        self.declare_parameter('case_base', '', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING,
+            description='case-base file loaded at start-up and when set ("" = none)'))
+        try:
+            padding = as_padding(self.get_parameter('padding').value)
+            self._cases = CaseBase(padding)
+            path = self.get_parameter('case_base').value
+            if path:
+                self._cases = self._read_case_base(path, padding)
+        except (CaseBaseError, OSError, ValueError) as error:
+            self.destroy_node()
+            raise RecognizerStartupError(f'{NODE_NAME} cannot start: {error}') from error
+        self._pending_cases: CaseBase | None = None
+        self.add_on_set_parameters_callback(self.parameters_callback)
+        self.add_post_set_parameters_callback(self.parameters_set_callback)
+
+        self._collection: _Collection | None = None
+        self._last_sequence: tuple[int, ...] | None = None
+        self._last_environment = ''
+
+        self.create_subscription(ActionStep, 'action', self.action_callback, ACTION_QOS)
+        self.create_subscription(
+            EpisodeResult, 'episode_result', self.episode_result_callback, RESULT_QOS)
+        self.create_service(StoreCase, 'store_case', self.store_case_callback)
+        self.create_service(Classify, 'classify', self.classify_callback)
+        self.create_service(ListCases, 'list_cases', self.list_cases_callback)
+        self.create_service(Trigger, 'clear_cases', self.clear_cases_callback)
+        self.create_service(CaseBaseFile, 'save_cases', self.save_cases_callback)
+        self.create_service(CaseBaseFile, 'load_cases', self.load_cases_callback)
+        loaded = f', {len(self._cases)} cases from {path!r}' if path else ''
+        self.get_logger().info(f'ready: padding {padding.value!r}{loaded}')
+
+    # --- state readable by tests and drivers -------------------------------------------------
+
+    @property
+    def last_sequence(self) -> tuple[int, ...] | None:
+        """The action sequence of the last closed episode, or None before the first one."""
+        return self._last_sequence
+
+    @property
+    def last_environment(self) -> str:
+        """The environment named by the last episode result ('' before the first one)."""
+        return self._last_environment
+
+    @property
+    def collected_symbols(self) -> tuple[int, ...]:
+        """The symbols collected so far for the current episode counter."""
+        return tuple(self._collection.symbols) if self._collection else ()
+
+    @property
+    def case_base(self) -> CaseBase:
+        """The current case base (replaced, not mutated, by load and padding changes)."""
+        return self._cases
+
+    # --- parameters ----------------------------------------------------------------------------
+
+    def parameters_callback(self, parameters: list[Parameter]) -> SetParametersResult:
+        """Validate a change; the new case base is built here and applied once it is set."""
+        self._pending_cases = None
+        new_padding = None
+        path = ''
+        for parameter in parameters:
+            if parameter.name == 'padding':
+                if parameter.type_ != Parameter.Type.STRING:
+                    return SetParametersResult(
+                        successful=False,
+                        reason=f'padding must be a string, one of {_PADDINGS}')
+                try:
+                    new_padding = as_padding(parameter.value)
+                except ValueError as error:
+                    return SetParametersResult(successful=False, reason=str(error))
+            elif parameter.name == 'case_base':
+                if parameter.type_ != Parameter.Type.STRING:
+                    return SetParametersResult(
+                        successful=False, reason='case_base must be a string (a file path)')
+                path = parameter.value
+        padding = self._cases.padding if new_padding is None else new_padding
+        if path:
+            try:
+                self._pending_cases = self._read_case_base(path, padding)
+            except (CaseBaseError, OSError, ValueError) as error:
+                return SetParametersResult(successful=False, reason=_describe(error))
+        elif padding is not self._cases.padding:
+            self._pending_cases = CaseBase(padding, self._cases.cases)
+        return SetParametersResult(successful=True)
+
+    def parameters_set_callback(self, parameters: list[Parameter]) -> None:
+        """Apply the case base that `parameters_callback` prepared."""
+        if self._pending_cases is not None:
+            self._cases, self._pending_cases = self._pending_cases, None
+            self.get_logger().info(
+                f'case base now {len(self._cases)} cases, padding '
+                f'{self._cases.padding.value!r}')
+
+    # --- topics --------------------------------------------------------------------------------
+
+    def action_callback(self, msg: ActionStep) -> None:
+        collection = self._collection
+        # A new counter, or step 0 after symbols (a restarted behaviour reuses its counters),
+        # begins a new sequence.
+        if (collection is None or msg.episode != collection.episode
+                or (msg.step == 0 and collection.symbols)):
+            if collection is not None:
+                self._finish_check(collection)
+            collection = self._collection = _Collection(msg.episode)
+        if not A1 <= msg.action <= A4:
+            self.get_logger().warning(
+                f'episode {msg.episode} step {msg.step}: action {msg.action} is outside '
+                '1..4; ignored')
+            return
+        if msg.step != len(collection.symbols):
+            self.get_logger().warning(
+                f'episode {msg.episode}: step {msg.step} arrived as symbol '
+                f'{len(collection.symbols)} (lost or reordered action messages?)')
+        collection.symbols.append(msg.action)
+        if (collection.result_actions is not None
+                and len(collection.symbols) >= len(collection.result_actions)):
+            self._finish_check(collection)
+
+    def episode_result_callback(self, msg: EpisodeResult) -> None:
+        collection = self._collection
+        collected = tuple(collection.symbols) if collection else ()
+        actions = tuple(msg.actions)
+        if actions:
+            if len(actions) != msg.length:
+                self.get_logger().warning(
+                    f'episode result: length {msg.length} but {len(actions)} actions')
+            try:
+                format_actions(actions)
+            except ValueError as error:
+                self.get_logger().warning(
+                    f'episode result has bad actions ({error}); using the {len(collected)} '
+                    'collected symbols')
+                actions = ()
+        sequence = actions or collected
+        if not sequence:
+            self.get_logger().warning(
+                'episode result without actions and no collected symbols; the last '
+                'sequence is unchanged')
+            return
+        self._last_sequence = sequence
+        self._last_environment = msg.environment
+        if collection is not None and actions:
+            collection.result_actions = actions
+            if len(collected) >= len(actions):
+                self._finish_check(collection)
+        elif not actions:
+            self.get_logger().warning(
+                f'episode result carries no actions; using the {len(collected)} collected '
+                'symbols')
+        if collection is None and actions:
+            self.get_logger().warning(
+                'episode result arrived with no collected action messages; using its actions')
+        self.get_logger().info(
+            f'episode closed: {len(sequence)} actions in environment {msg.environment!r}')
+
+    def _finish_check(self, collection: _Collection) -> None:
+        """Compare a closed episode's collected symbols with its result (once)."""
+        expected = collection.result_actions
+        if expected is None or collection.checked:
+            return
+        collection.checked = True
+        collected = tuple(collection.symbols)
+        if collected == expected:
+            return
+        index = next((i for i, (a, b) in enumerate(zip(collected, expected)) if a != b),
+                     min(len(collected), len(expected)))
+        self.get_logger().warning(
+            f'episode {collection.episode}: {len(collected)} collected action symbols differ '
+            f'from the {len(expected)} in the episode result from index {index} (lost '
+            'message?); the result\'s actions are the last sequence')
+
+    # --- services ------------------------------------------------------------------------------
+
+    def store_case_callback(self, request: StoreCase.Request, response: StoreCase.Response
+                            ) -> StoreCase.Response:
+        response.success = False
+        actions, problem = self._request_actions(request.actions)
+        if not request.label.strip():
+            problem = 'label is required (got an empty label)'
+        if problem is None:
+            environment = request.environment or (
+                self._last_environment if not request.actions else '')
+            try:
+                case = self._cases.add(request.label, environment, actions)
+            except (TypeError, ValueError) as error:
+                problem = str(error)
+            else:
+                response.success = True
+                response.message = (
+                    f'stored case {len(self._cases) - 1}: label {case.label!r}, environment '
+                    f'{case.environment!r}, {len(case)} actions')
+        if problem is not None:
+            response.message = f'case not stored: {problem}'
+        response.case_count = len(self._cases)
+        self._log_result(response.success, response.message)
+        return response
+
+    def classify_callback(self, request: Classify.Request, response: Classify.Response
+                          ) -> Classify.Response:
+        response.success = False
+        actions, problem = self._request_actions(request.actions)
+        if problem is None:
+            try:
+                match = self._cases.classify(actions)
+            except EmptyCaseBaseError as error:
+                problem = str(error)
+            except ValueError as error:
+                problem = f'bad actions: {error}'
+            else:
+                response.success = True
+                response.label = match.label
+                response.environment = match.environment
+                response.distance = match.distance
+                response.message = (
+                    f'nearest of {len(self._cases)} cases: case {match.index} (label '
+                    f'{match.label!r}, environment {match.environment!r}) at distance '
+                    f'{match.distance:g}')
+        if problem is not None:
+            response.message = f'cannot classify: {problem}'
+        self._log_result(response.success, response.message)
+        return response
+
+    def list_cases_callback(self, request: ListCases.Request, response: ListCases.Response
+                            ) -> ListCases.Response:
+        cases = self._cases.cases
+        response.labels = [c.label for c in cases]
+        response.environments = [c.environment for c in cases]
+        response.lengths = [len(c) for c in cases]
+        return response
+
+    def clear_cases_callback(self, request: Trigger.Request, response: Trigger.Response
+                             ) -> Trigger.Response:
+        count = len(self._cases)
+        self._cases.clear()
+        response.success = True
+        response.message = f'removed {count} cases'
+        self.get_logger().info(response.message)
+        return response
+
+    def save_cases_callback(self, request: CaseBaseFile.Request, response: CaseBaseFile.Response
+                            ) -> CaseBaseFile.Response:
+        path = request.path or self.get_parameter('case_base').value
+        response.success = False
+        if not path:
+            response.message = 'no path given and the case_base parameter is empty'
+        else:
+            try:
+                self._cases.save(os.path.expanduser(path))
+            except (OSError, ValueError) as error:
+                response.message = f'cannot save case base to {path!r}: {_describe(error)}'
+            else:
+                response.success = True
+                response.message = f'saved {len(self._cases)} cases to {path!r}'
+        self._log_result(response.success, response.message)
+        return response
+
+    def load_cases_callback(self, request: CaseBaseFile.Request, response: CaseBaseFile.Response
+                            ) -> CaseBaseFile.Response:
+        path = request.path or self.get_parameter('case_base').value
+        response.success = False
+        if not path:
+            response.message = 'no path given and the case_base parameter is empty'
+        else:
+            try:
+                cases = self._read_case_base(path, self._cases.padding)
+            except (CaseBaseError, OSError, ValueError) as error:
+                response.message = (f'{_describe(error)}; kept the {len(self._cases)} '
+                                    'current cases')
+            else:
+                self._cases = cases
+                response.success = True
+                response.message = f'loaded {len(cases)} cases from {path!r}'
+        self._log_result(response.success, response.message)
+        return response
+
+    # --- helpers -------------------------------------------------------------------------------
+
+    def _request_actions(self, actions: Sequence[int]) -> tuple[Sequence[int], str | None]:
+        """Return the request's actions, or the last sequence when empty, and any problem."""
+        if len(actions):
+            return actions, None
+        if self._last_sequence is None:
+            return (), 'no actions given and no episode has finished yet'
+        return self._last_sequence, None
+
+    def _read_case_base(self, path: str, padding: Padding) -> CaseBase:
+        """Load a file; its cases are compared with the node's padding."""
+        loaded = CaseBase.load(os.path.expanduser(path))
+        if loaded.padding is not padding:
+            self.get_logger().warning(
+                f'case base {path!r} was saved with padding {loaded.padding.value!r}; this '
+                f'node compares with padding {padding.value!r} (the padding parameter)')
+            loaded = CaseBase(padding, loaded.cases)
+        return loaded
+
+    def _log_result(self, success: bool, message: str) -> None:
+        if success:
+            self.get_logger().info(message)
+        else:
+            self.get_logger().warning(message)
+
+
+def _describe(error: BaseException) -> str:
+    if isinstance(error, OSError) and error.strerror:
+        name = f' {error.filename!r}' if error.filename else ''
+        return f'{error.strerror}{name}'
+    return str(error)
+
+
+def main(args=None) -> int:
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = RecognizerNode()
+        rclpy.spin(node)
+    except RecognizerStartupError as error:
+        rclpy.logging.get_logger(NODE_NAME).fatal(str(error))
+        return 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

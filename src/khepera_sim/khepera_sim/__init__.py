@@ -1,0 +1,1 @@
+"""Khepera robot simulator: environments, noise stream, simulator core and ROS node."""

@@ -1,0 +1,571 @@
+"""Environments: walls, lamps and start pose, loaded from YAML files (pure, no ROS).
+
+Files are in millimetres and degrees (docs/DESIGN.md, "Environment file"); everything this
+module returns is in metres and radians. Shipped files live in ``khepera_sim/environments``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Hashable, Sequence
+from dataclasses import dataclass, field
+from fractions import Fraction
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+DEFAULT_ROBOT_RADIUS = 0.025
+"""Robot body radius (m) used to check the start pose, the paper's 25 mm."""
+
+DEFAULT_START_HEADING_DEG = 180.0
+"""Heading of the default start pose: facing left (docs/DESIGN.md)."""
+
+DEFAULT_START_CLEARANCE_MM = 50.0
+"""Height of the default start above the lowest wall crossing (docs/DESIGN.md)."""
+
+TWELVE_CONTOURS: tuple[str, ...] = (
+    "empty",
+    "L",
+    "L2",
+    "invL",
+    "small-empty",
+    "invT",
+    "T",
+    "U",
+    "cross",
+    "hexagon",
+    "trapezoid",
+    "Z",
+)
+"""The "twelve contours" training set of Exp-1; the first five are its incremental sets."""
+
+_SUFFIXES = (".yaml", ".yml", ".json")
+_BUILTIN_PACKAGE = "khepera_sim"
+_BUILTIN_FOLDER = "environments"
+
+# Allowed keys per level: key -> required.
+_TOP_KEYS = {"name": True, "description": False, "walls": True, "lamps": False, "start": False}
+_WALL_KEYS = {"outer": True, "obstacles": False}
+_LAMP_KEYS = {"position": True, "range": True, "strength": True}
+_START_KEYS = {"position": True, "heading": True}
+
+_Point = tuple[float, float]
+_ExactPoint = tuple[Fraction, Fraction]
+
+
+class EnvironmentFileError(ValueError):
+    """An environment file is unreadable or invalid; says which file, field and why."""
+
+    def __init__(self, file: str, field: str, problem: str) -> None:
+        self.file = file
+        self.field = field
+        self.problem = problem
+        where = f"{file}: {field}" if field else file
+        super().__init__(f"{where}: {problem}")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.file, self.field, self.problem))
+
+
+def _readonly(array: Any, shape_tail: tuple[int, ...], what: str) -> np.ndarray:
+    out = np.array(array, dtype=np.float64)
+    if out.ndim != 1 + len(shape_tail) or out.shape[1:] != shape_tail:
+        raise ValueError(f"{what}: expected shape (n, {', '.join(map(str, shape_tail))}), "
+                         f"got {out.shape}")
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A planar pose: position (m) and heading (rad, 0 = +x, counter-clockwise positive)."""
+
+    x: float
+    y: float
+    heading: float
+
+
+@dataclass(frozen=True, eq=False)
+class Lamp:
+    """An ambient-light source (Michel's model): position (m), range (m), strength."""
+
+    position: np.ndarray
+    range: float
+    strength: float
+
+    def __post_init__(self) -> None:
+        position = np.array(self.position, dtype=np.float64)
+        if position.shape != (2,):
+            raise ValueError(f"Lamp.position: expected shape (2,), got {position.shape}")
+        position.setflags(write=False)
+        object.__setattr__(self, "position", position)
+
+
+@dataclass(frozen=True, eq=False)
+class Environment:
+    """An enclosure: outer wall polygon, obstacle polygons, lamps and start pose (SI units).
+
+    Polygons are ``(n, 2)`` arrays in metres without the repeated closing vertex.
+    """
+
+    name: str
+    description: str
+    outer: np.ndarray
+    obstacles: tuple[np.ndarray, ...] = field(default=())
+    lamps: tuple[Lamp, ...] = field(default=())
+    start: Pose = field(default=Pose(0.0, 0.0, 0.0))
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "outer", _readonly(self.outer, (2,), "Environment.outer"))
+        obstacles = tuple(
+            _readonly(ob, (2,), f"Environment.obstacles[{i}]")
+            for i, ob in enumerate(self.obstacles)
+        )
+        object.__setattr__(self, "obstacles", obstacles)
+        object.__setattr__(self, "lamps", tuple(self.lamps))
+
+    def segments(self) -> np.ndarray:
+        """Every wall edge as a float64 ``(m, 4)`` array ``[x1, y1, x2, y2]`` in metres.
+
+        Outer contour first, then each obstacle, in file order; each polygon's edges run
+        from vertex i to vertex i + 1 and close back to vertex 0.
+        """
+        parts = [np.hstack([ring, np.roll(ring, -1, axis=0)])
+                 for ring in (self.outer, *self.obstacles)]
+        return np.ascontiguousarray(np.vstack(parts), dtype=np.float64)
+
+    def contains(self, point: Sequence[float] | np.ndarray) -> bool:
+        """Whether a point (m) is strictly inside the outer wall and outside every obstacle."""
+        px, py = float(point[0]), float(point[1])
+        if _locate((px, py), _ring_tuples(self.outer)) <= 0:
+            return False
+        return all(_locate((px, py), _ring_tuples(ob)) < 0 for ob in self.obstacles)
+
+    def bounds(self) -> tuple[float, float, float, float]:
+        """Bounding box of the outer wall, ``(xmin, ymin, xmax, ymax)`` in metres."""
+        lo = self.outer.min(axis=0)
+        hi = self.outer.max(axis=0)
+        return (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
+
+    def wall_distance(self, point: Sequence[float] | np.ndarray) -> float:
+        """Distance (m) from a point to the nearest wall segment."""
+        return _segments_distance(self.segments(), float(point[0]), float(point[1]))
+
+
+# ---------------------------------------------------------------------------- geometry
+
+
+def _ring_tuples(ring: np.ndarray) -> list[_Point]:
+    return [(float(x), float(y)) for x, y in ring]
+
+
+def _locate(p: tuple[Any, Any], ring: Sequence[tuple[Any, Any]]) -> int:
+    """+1 if p is inside the polygon, 0 on its boundary, -1 outside (exact for Fractions)."""
+    px, py = p
+    inside = False
+    n = len(ring)
+    for i in range(n):
+        ax, ay = ring[i]
+        bx, by = ring[(i + 1) % n]
+        cross = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+        if cross == 0 and min(ax, bx) <= px <= max(ax, bx) and min(ay, by) <= py <= max(ay, by):
+            return 0
+        if (ay > py) != (by > py) and (cross > 0) == (by > ay):
+            inside = not inside
+    return 1 if inside else -1
+
+
+def _orient(a: _ExactPoint, b: _ExactPoint, c: _ExactPoint) -> int:
+    value = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    return (value > 0) - (value < 0)
+
+
+def _on_segment(a: _ExactPoint, b: _ExactPoint, p: _ExactPoint) -> bool:
+    """Tell whether p, collinear with a-b, lies within the segment's box."""
+    return min(a[0], b[0]) <= p[0] <= max(a[0], b[0]) and min(a[1], b[1]) <= p[1] <= max(
+        a[1], b[1])
+
+
+def _segments_meet(a: _ExactPoint, b: _ExactPoint, c: _ExactPoint, d: _ExactPoint) -> bool:
+    """Whether closed segments a-b and c-d share at least one point (exact)."""
+    if (max(a[0], b[0]) < min(c[0], d[0]) or max(c[0], d[0]) < min(a[0], b[0])
+            or max(a[1], b[1]) < min(c[1], d[1]) or max(c[1], d[1]) < min(a[1], b[1])):
+        return False
+    o1, o2 = _orient(a, b, c), _orient(a, b, d)
+    o3, o4 = _orient(c, d, a), _orient(c, d, b)
+    if o1 != o2 and o3 != o4 and 0 not in (o1, o2, o3, o4):
+        return True
+    return ((o1 == 0 and _on_segment(a, b, c)) or (o2 == 0 and _on_segment(a, b, d))
+            or (o3 == 0 and _on_segment(c, d, a)) or (o4 == 0 and _on_segment(c, d, b)))
+
+
+def _edges(ring: Sequence[_ExactPoint]) -> list[tuple[_ExactPoint, _ExactPoint]]:
+    return [(ring[i], ring[(i + 1) % len(ring)]) for i in range(len(ring))]
+
+
+def _self_intersection(ring: Sequence[_ExactPoint]) -> tuple[int, int] | None:
+    """Find the first pair of edges (i, j) meeting other than at a shared corner."""
+    edges = _edges(ring)
+    n = len(edges)
+    for i in range(n):
+        for j in range(i + 1, n):
+            a, b = edges[i]
+            c, d = edges[j]
+            if j == i + 1 or (i == 0 and j == n - 1):
+                # Adjacent edges share one corner; they may only overlap by doubling back.
+                shared, p, q = (b, a, d) if j == i + 1 else (a, b, c)
+                if _orient(p, shared, q) == 0 and (
+                        (p[0] - shared[0]) * (q[0] - shared[0])
+                        + (p[1] - shared[1]) * (q[1] - shared[1])) > 0:
+                    return (i, j)
+            elif _segments_meet(a, b, c, d):
+                return (i, j)
+    return None
+
+
+def _rings_meet(r1: Sequence[_ExactPoint], r2: Sequence[_ExactPoint]) -> bool:
+    return any(_segments_meet(a, b, c, d) for a, b in _edges(r1) for c, d in _edges(r2))
+
+
+def _segments_distance(segments: np.ndarray, px: float, py: float) -> float:
+    x1, y1, x2, y2 = segments.T
+    dx, dy = x2 - x1, y2 - y1
+    length2 = dx * dx + dy * dy
+    t = np.where(length2 > 0, ((px - x1) * dx + (py - y1) * dy) / np.where(
+        length2 > 0, length2, 1.0), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    return float(np.min(np.hypot(x1 + t * dx - px, y1 + t * dy - py)))
+
+
+def _area2(ring: Sequence[tuple[Any, Any]]) -> Any:
+    """Twice the signed area (counter-clockwise positive)."""
+    n = len(ring)
+    return sum(ring[i][0] * ring[(i + 1) % n][1] - ring[(i + 1) % n][0] * ring[i][1]
+               for i in range(n))
+
+
+def _default_start_mm(outer: list[_Point], obstacles: list[list[_Point]]) -> _Point:
+    """Bounding-box centre x, lowest wall crossing of that vertical line + 50 mm (mm)."""
+    xs = [p[0] for p in outer]
+    x = (min(xs) + max(xs)) / 2.0
+    lowest = math.inf
+    for ring in (outer, *obstacles):
+        for (x1, y1), (x2, y2) in zip(ring, ring[1:] + ring[:1], strict=True):
+            if not min(x1, x2) <= x <= max(x1, x2):
+                continue
+            y = min(y1, y2) if x1 == x2 else y1 + (x - x1) * (y2 - y1) / (x2 - x1)
+            lowest = min(lowest, y)
+    return (x, lowest + DEFAULT_START_CLEARANCE_MM)
+
+
+def _wrap(angle: float) -> float:
+    wrapped = math.remainder(angle, 2.0 * math.pi)
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+# ---------------------------------------------------------------------------- parsing
+
+
+def _describe(value: Any) -> str:
+    kinds = {bool: "boolean", int: "integer", float: "number", str: "string",
+             list: "list", dict: "mapping", type(None): "null"}
+    kind = kinds.get(type(value), type(value).__name__)
+    if value is None:
+        return "null"
+    text = repr(value)
+    return f"{kind} {text if len(text) <= 40 else text[:37] + '...'}"
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader that rejects duplicate mapping keys."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if isinstance(key, Hashable):
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        "while constructing a mapping", node.start_mark,
+                        f"found duplicate key {key!r}", key_node.start_mark)
+                seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+class _Parser:
+    """Checks one parsed document and builds an Environment, failing with file and field."""
+
+    def __init__(self, file: str) -> None:
+        self.file = file
+
+    def fail(self, field: str, problem: str) -> EnvironmentFileError:
+        return EnvironmentFileError(self.file, field, problem)
+
+    def mapping(self, value: Any, field: str, keys: dict[str, bool]) -> dict[str, Any]:
+        where = field or "document"
+        allowed = ", ".join(keys)
+        if not isinstance(value, dict):
+            raise self.fail(where, f"expected a mapping with keys {allowed}, "
+                            f"got {_describe(value)}")
+        prefix = f"{field}." if field else ""
+        for key in value:
+            if key not in keys:
+                raise self.fail(f"{prefix}{key}",
+                                f"unknown key; expected one of {allowed} in {where}")
+        for key, required in keys.items():
+            if required and key not in value:
+                raise self.fail(f"{prefix}{key}", f"missing required key in {where}")
+        return value
+
+    def number(self, value: Any, field: str, what: str = "a number") -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(field, f"expected {what}, got {_describe(value)}")
+        try:
+            out = float(value)
+        except OverflowError:
+            out = math.inf
+        if not math.isfinite(out):
+            raise self.fail(field, f"expected {what}, got {_describe(value)}")
+        return out
+
+    def positive(self, value: Any, field: str, unit: str) -> float:
+        out = self.number(value, field, f"a number > 0 ({unit})")
+        if out <= 0:
+            raise self.fail(field, f"expected a number > 0 ({unit}), got {value!r}")
+        return out
+
+    def point(self, value: Any, field: str) -> _Point:
+        if not isinstance(value, list) or len(value) != 2:
+            raise self.fail(field, f"expected a point [x, y] in mm, got {_describe(value)}")
+        x = self.number(value[0], f"{field}[0]", "a number (mm)")
+        y = self.number(value[1], f"{field}[1]", "a number (mm)")
+        return (x, y)
+
+    def contour(self, value: Any, field: str) -> list[_Point]:
+        """Check a closed, simple contour; return its vertices without the closing repeat."""
+        if not isinstance(value, list) or not value:
+            raise self.fail(field, "expected a closed contour: a list of [x, y] points (mm) "
+                            f"whose last point repeats the first, got {_describe(value)}")
+        points = [self.point(p, f"{field}[{i}]") for i, p in enumerate(value)]
+        if points[-1] != points[0]:
+            raise self.fail(field, f"contour is not closed: the last vertex {list(points[-1])} "
+                            f"must repeat the first {list(points[0])}")
+        distinct = len(set(points))
+        if distinct < 3:
+            raise self.fail(field, f"expected at least 3 distinct vertices, got {distinct}")
+        ring = points[:-1]
+        for i in range(len(ring)):
+            if ring[i] == ring[(i + 1) % len(ring)]:
+                raise self.fail(field, f"vertices {i} and {i + 1} coincide at "
+                                f"{list(ring[i])} (zero-length edge)")
+        exact = _exact(ring)
+        crossing = _self_intersection(exact)
+        if crossing is not None:
+            i, j = crossing
+            raise self.fail(field, f"contour is self-intersecting: edge {i} "
+                            f"({_edge_text(ring, i)}) meets edge {j} ({_edge_text(ring, j)}); "
+                            "expected a simple polygon")
+        if _area2(exact) == 0:
+            raise self.fail(field, "contour encloses zero area")
+        return ring
+
+    def build(self, doc: Any, expected_name: str | None, robot_radius: float) -> Environment:
+        top = self.mapping(doc, "", _TOP_KEYS)
+        name = top["name"]
+        if not isinstance(name, str) or not name.strip():
+            raise self.fail("name", f"expected a non-empty string, got {_describe(name)}")
+        if expected_name is not None and name != expected_name:
+            raise self.fail("name", f"expected {expected_name!r} (the file stem of a shipped "
+                            f"environment), got {name!r}")
+        description = top.get("description", "")
+        if not isinstance(description, str):
+            raise self.fail("description", f"expected a string, got {_describe(description)}")
+
+        walls = self.mapping(top["walls"], "walls", _WALL_KEYS)
+        outer = self.contour(walls["outer"], "walls.outer")
+        raw_obstacles = walls.get("obstacles", [])
+        if not isinstance(raw_obstacles, list):
+            raise self.fail("walls.obstacles", "expected a list of closed contours, got "
+                            f"{_describe(raw_obstacles)}")
+        obstacles = [self.contour(ob, f"walls.obstacles[{i}]")
+                     for i, ob in enumerate(raw_obstacles)]
+        self.check_obstacles(outer, obstacles)
+
+        raw_lamps = top.get("lamps", [])
+        if not isinstance(raw_lamps, list):
+            raise self.fail("lamps", f"expected a list of lamps, got {_describe(raw_lamps)}")
+        lamps = [self.lamp(lamp, f"lamps[{i}]", outer, obstacles)
+                 for i, lamp in enumerate(raw_lamps)]
+
+        if "start" in top:
+            start_map = self.mapping(top["start"], "start", _START_KEYS)
+            start_mm = self.point(start_map["position"], "start.position")
+            heading_deg = self.number(start_map["heading"], "start.heading", "a number (deg)")
+            heading = _wrap(math.radians(heading_deg))
+            start_field = "start.position"
+        else:
+            start_mm = _default_start_mm(outer, obstacles)
+            heading = math.pi
+            start_field = "start"
+        start = Pose(start_mm[0] / 1000.0, start_mm[1] / 1000.0, heading)
+
+        env = Environment(
+            name=name,
+            description=description.strip(),
+            outer=_metres(outer),
+            obstacles=tuple(_metres(ob) for ob in obstacles),
+            lamps=tuple(lamps),
+            start=start,
+            source=self.file,
+        )
+        self.check_start(env, start_mm, start_field, robot_radius)
+        return env
+
+    def check_obstacles(self, outer: list[_Point], obstacles: list[list[_Point]]) -> None:
+        exact_outer = _exact(outer)
+        exact = [_exact(ob) for ob in obstacles]
+        for i, ring in enumerate(exact):
+            field = f"walls.obstacles[{i}]"
+            if _rings_meet(ring, exact_outer):
+                raise self.fail(field, "obstacle crosses or touches walls.outer; expected it "
+                                "strictly inside the enclosure")
+            if _locate(ring[0], exact_outer) < 0:
+                raise self.fail(field, "obstacle lies outside walls.outer; expected it "
+                                "strictly inside the enclosure")
+            for j in range(i):
+                other = f"walls.obstacles[{j}]"
+                if _rings_meet(ring, exact[j]):
+                    raise self.fail(field, f"obstacle crosses or touches {other}; expected "
+                                    "disjoint obstacles")
+                if _locate(ring[0], exact[j]) > 0 or _locate(exact[j][0], ring) > 0:
+                    raise self.fail(field, f"obstacle overlaps {other} (one lies inside the "
+                                    "other); expected disjoint obstacles")
+
+    def lamp(self, value: Any, field: str, outer: list[_Point],
+             obstacles: list[list[_Point]]) -> Lamp:
+        lamp = self.mapping(value, field, _LAMP_KEYS)
+        position = self.point(lamp["position"], f"{field}.position")
+        reach = self.positive(lamp["range"], f"{field}.range", "mm")
+        strength = self.positive(lamp["strength"], f"{field}.strength", "ambient units")
+        p = (Fraction(position[0]), Fraction(position[1]))
+        where = _locate(p, _exact(outer))
+        if where <= 0:
+            side = "on walls.outer" if where == 0 else "outside walls.outer"
+            raise self.fail(f"{field}.position", f"lamp at {list(position)} mm lies {side}; "
+                            "expected it inside the enclosure")
+        for i, ob in enumerate(obstacles):
+            if _locate(p, _exact(ob)) >= 0:
+                raise self.fail(f"{field}.position", f"lamp at {list(position)} mm lies in "
+                                f"walls.obstacles[{i}]; expected it outside every obstacle")
+        return Lamp(np.array(position) / 1000.0, reach / 1000.0, strength)
+
+    def check_start(self, env: Environment, start_mm: _Point, field: str,
+                    robot_radius: float) -> None:
+        what = "start pose" if field == "start.position" else "default start pose"
+        at = f"at [{start_mm[0]:g}, {start_mm[1]:g}] mm"
+        centre = (env.start.x, env.start.y)
+        if not env.contains(centre):
+            raise self.fail(field, f"{what} {at} lies outside the enclosure (or in an "
+                            "obstacle); expected it inside")
+        gap = env.wall_distance(centre)
+        if gap < robot_radius:
+            raise self.fail(field, f"{what} {at}: the robot body (radius "
+                            f"{robot_radius * 1000:g} mm) overlaps a wall ({gap * 1000:.1f} mm "
+                            "from the nearest wall); expected at least the radius")
+
+
+def _exact(ring: list[_Point]) -> list[_ExactPoint]:
+    return [(Fraction(x), Fraction(y)) for x, y in ring]
+
+
+def _metres(ring: list[_Point]) -> np.ndarray:
+    return np.array(ring, dtype=np.float64) / 1000.0
+
+
+def _edge_text(ring: list[_Point], i: int) -> str:
+    a, b = ring[i], ring[(i + 1) % len(ring)]
+    return f"[{a[0]:g}, {a[1]:g}] -> [{b[0]:g}, {b[1]:g}]"
+
+
+# ---------------------------------------------------------------------------- loading
+
+
+def _builtin_dir() -> Path:
+    """Folder of the shipped environment files."""
+    return Path(str(resources.files(_BUILTIN_PACKAGE).joinpath(_BUILTIN_FOLDER)))
+
+
+def list_environments() -> list[str]:
+    """Sorted names of the shipped environments."""
+    folder = _builtin_dir()
+    if not folder.is_dir():
+        return []
+    return sorted(p.stem for p in folder.iterdir() if p.suffix == ".yaml" and p.is_file())
+
+
+def _looks_like_path(name_or_path: str | os.PathLike[str]) -> bool:
+    if isinstance(name_or_path, os.PathLike):
+        return True
+    text = str(name_or_path)
+    seps = [os.sep, "/"] + ([os.altsep] if os.altsep else [])
+    return any(sep in text for sep in seps) or text.lower().endswith(_SUFFIXES)
+
+
+def parse_environment(text: str, source: str = "<string>", *,
+                      expected_name: str | None = None,
+                      robot_radius: float = DEFAULT_ROBOT_RADIUS) -> Environment:
+    """Parse and validate the YAML text of an environment file (see load_environment)."""
+    try:
+        doc = yaml.load(text, Loader=_StrictLoader)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(err, "problem", None) or str(err)
+        raise EnvironmentFileError(source, "", f"invalid YAML{where}: {problem}") from None
+    return _Parser(source).build(doc, expected_name, robot_radius)
+
+
+def load_environment(name_or_path: str | os.PathLike[str],
+                     robot_radius: float = DEFAULT_ROBOT_RADIUS) -> Environment:
+    """Load and validate a shipped environment by name, or any environment file by path.
+
+    An argument is a path if it is a ``PathLike``, contains a path separator or ends in
+    ``.yaml``/``.yml``/``.json``; otherwise it is a built-in name (``list_environments()``).
+    ``robot_radius`` (m) is used to check that the start pose leaves the body clear of walls.
+    Raises EnvironmentFileError naming the file, the field and what was expected.
+    """
+    if isinstance(robot_radius, bool) or not robot_radius > 0:
+        raise ValueError(f"robot_radius: expected a number > 0 (m), got {robot_radius!r}")
+    builtin = _builtin_dir()
+    if _looks_like_path(name_or_path):
+        path = Path(name_or_path)
+        expected = None
+        if path.suffix == ".yaml" and _same_dir(path.parent, builtin):
+            expected = path.stem
+    else:
+        name = str(name_or_path)
+        available = list_environments()
+        if name not in available:
+            raise EnvironmentFileError(
+                name, "", f"unknown built-in environment; available: {', '.join(available)} "
+                "(to load a file, pass a path such as ./my-arena.yaml)")
+        path = builtin / f"{name}.yaml"
+        expected = name
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        raise EnvironmentFileError(str(path), "", f"cannot read the file: {reason}") from None
+    return parse_environment(text, str(path), expected_name=expected, robot_radius=robot_radius)
+
+
+def _same_dir(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve()
+    except OSError:
+        return False

@@ -1,0 +1,328 @@
+"""ROS 2 shell of the Khepera simulator: sensors, odometry, clock and world markers."""
+
+from __future__ import annotations
+
+import math
+import os
+
+import rclpy
+from aem_interfaces.srv import ResetEpisode
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, Quaternion, Twist
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Illuminance, Range
+from visualization_msgs.msg import Marker, MarkerArray
+
+from khepera_sim.environment import Environment, EnvironmentFileError, load_environment
+from khepera_sim.simulator import SENSOR_COUNT, KheperaSim, Observation, SimParams
+
+MODES = ("lockstep", "realtime")
+IR_FIELD_OF_VIEW = math.radians(15.0)
+TRACE_EVERY = 50  # steps between updates of the trace marker
+
+# Reliable in both modes: in lock-step a lost message would stall the loop, and on loopback
+# at the real-time rates used here nothing is gained by best effort.
+SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED_QOS = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
+
+
+def stamp_of(nanoseconds: int) -> Time:
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def yaw_quaternion(yaw: float) -> Quaternion:
+    return Quaternion(z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
+
+
+def odometry_message(pose: tuple[float, float, float], frame: str, stamp: Time) -> Odometry:
+    message = Odometry()
+    message.header.stamp = stamp
+    message.header.frame_id = frame
+    message.child_frame_id = "base_link"
+    message.pose.pose.position.x = pose[0]
+    message.pose.pose.position.y = pose[1]
+    message.pose.pose.orientation = yaw_quaternion(pose[2])
+    return message
+
+
+def world_markers(environment: Environment, home_radius: float) -> MarkerArray:
+    """Walls (line list), lamps (spheres) and the home circle, in the `world` frame."""
+    walls = Marker(ns="walls", id=0, type=Marker.LINE_LIST, action=Marker.ADD)
+    walls.scale.x = 0.004
+    walls.color.r = walls.color.g = walls.color.b = 0.2
+    walls.color.a = 1.0
+    for x1, y1, x2, y2 in environment.segments():
+        walls.points += [Point(x=float(x1), y=float(y1)), Point(x=float(x2), y=float(y2))]
+    markers = [walls]
+    for index, lamp in enumerate(environment.lamps):
+        sphere = Marker(ns="lamps", id=index, type=Marker.SPHERE, action=Marker.ADD)
+        sphere.pose.position = Point(x=float(lamp.position[0]), y=float(lamp.position[1]))
+        sphere.pose.orientation.w = 1.0
+        sphere.scale.x = sphere.scale.y = sphere.scale.z = 0.03
+        sphere.color.r, sphere.color.g, sphere.color.a = 1.0, 0.8, 1.0
+        markers.append(sphere)
+    home = Marker(ns="home", id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
+    home.scale.x = 0.002
+    home.color.g = home.color.a = 1.0
+    start = environment.start
+    for k in range(65):
+        angle = 2.0 * math.pi * k / 64
+        home.points.append(
+            Point(
+                x=start.x + home_radius * math.cos(angle),
+                y=start.y + home_radius * math.sin(angle),
+            )
+        )
+    markers.append(home)
+    for marker in markers:
+        marker.header.frame_id = "world"
+    return MarkerArray(markers=[Marker(action=Marker.DELETEALL)] + markers)
+
+
+class KheperaSimNode(Node):
+    """Publishes what the simulated Khepera senses; moves it on `cmd_vel`."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("khepera_sim_node", **kwargs)
+        self.declare_parameter(
+            "environment",
+            "empty",
+            ParameterDescriptor(
+                description="built-in environment name or path to an environment file"
+            ),
+        )
+        self.declare_parameter("seed", 0, ParameterDescriptor(description="noise seed (>= 0)"))
+        self.declare_parameter(
+            "episode",
+            0,
+            ParameterDescriptor(description="episode index of the noise stream (>= 0)"),
+        )
+        self.declare_parameter("noise", True)
+        self.declare_parameter(
+            "mode",
+            "lockstep",
+            ParameterDescriptor(
+                description="lockstep: one control period per cmd_vel; realtime: a fixed rate"
+            ),
+        )
+        self.declare_parameter(
+            "rate",
+            10.0,
+            ParameterDescriptor(
+                description="realtime mode: simulation steps per simulated second (Hz)"
+            ),
+        )
+        self.declare_parameter(
+            "real_time_factor",
+            1.0,
+            ParameterDescriptor(
+                description="realtime mode: simulated seconds per wall-clock second"
+            ),
+        )
+        self.declare_parameter(
+            "control_period",
+            0.1,
+            ParameterDescriptor(
+                description="seconds of simulated time one lock-step command lasts"
+            ),
+        )
+        self.declare_parameter("robot_radius", 0.025)
+        self.declare_parameter(
+            "home_radius",
+            0.1,
+            ParameterDescriptor(
+                description="radius of the home circle drawn in world_markers (m)"
+            ),
+        )
+        self._pending_environment: Environment | None = None
+        self.add_on_set_parameters_callback(self.parameters_callback)
+
+        self._range_publishers = [
+            self.create_publisher(Range, f"ps{i}", SENSOR_QOS) for i in range(SENSOR_COUNT)
+        ]
+        self._light_publishers = [
+            self.create_publisher(Illuminance, f"ls{i}", SENSOR_QOS) for i in range(SENSOR_COUNT)
+        ]
+        self._odom_publisher = self.create_publisher(Odometry, "odom", SENSOR_QOS)
+        self._truth_publisher = self.create_publisher(Odometry, "ground_truth", SENSOR_QOS)
+        self._clock_publisher = self.create_publisher(Clock, "/clock", SENSOR_QOS)
+        self._markers_publisher = self.create_publisher(MarkerArray, "world_markers", LATCHED_QOS)
+        self._trace_publisher = self.create_publisher(Marker, "trace", LATCHED_QOS)
+        self.create_subscription(Twist, "cmd_vel", self.cmd_vel_callback, COMMAND_QOS)
+        self.create_service(ResetEpisode, "reset_episode", self.reset_episode_callback)
+
+        self._sim_time_ns = 0
+        self._command = Twist()
+        environment = load_environment(self.get_parameter("environment").value)
+        self.sim = KheperaSim(environment, self._sim_params())
+        self._reset(self.get_parameter("seed").value, self.get_parameter("episode").value)
+        self._timer = None
+        if self.get_parameter("mode").value == "realtime":
+            rate = self.get_parameter("rate").value
+            factor = self.get_parameter("real_time_factor").value
+            self._timer = self.create_timer(1.0 / (rate * factor), self.timer_callback)
+        self.get_logger().info(
+            f"simulating '{environment.name}' in {self.get_parameter('mode').value} mode"
+        )
+
+    def _sim_params(self) -> SimParams:
+        return SimParams(
+            robot_radius=self.get_parameter("robot_radius").value,
+            control_period=self.get_parameter("control_period").value,
+            noise=self.get_parameter("noise").value,
+        )
+
+    def parameters_callback(self, parameters) -> SetParametersResult:
+        """Validate every change; environment, noise and sizes apply at the next reset."""
+        for parameter in parameters:
+            name, value = parameter.name, parameter.value
+            if name == "environment":
+                try:
+                    self._pending_environment = load_environment(value)
+                except (EnvironmentFileError, OSError, TypeError) as error:
+                    return SetParametersResult(successful=False, reason=str(error))
+            elif name in ("seed", "episode") and not (isinstance(value, int) and value >= 0):
+                return SetParametersResult(
+                    successful=False, reason=f"{name}: expected an integer >= 0, got {value!r}"
+                )
+            elif name == "mode" and value not in MODES:
+                return SetParametersResult(
+                    successful=False, reason=f"mode: expected one of {MODES}, got {value!r}"
+                )
+            elif (
+                name == "mode"
+                and self.has_parameter("mode")
+                and value != self.get_parameter("mode").value
+            ):
+                return SetParametersResult(
+                    successful=False, reason="mode can only be set at start-up"
+                )
+            elif name in (
+                "rate",
+                "real_time_factor",
+                "control_period",
+                "robot_radius",
+                "home_radius",
+            ):
+                if (
+                    isinstance(value, bool)
+                    or not isinstance(value, (int, float))
+                    or not (math.isfinite(value) and value > 0)
+                ):
+                    return SetParametersResult(
+                        successful=False, reason=f"{name}: expected a number > 0, got {value!r}"
+                    )
+            elif name == "noise" and not isinstance(value, bool):
+                return SetParametersResult(
+                    successful=False, reason=f"noise: expected a bool, got {value!r}"
+                )
+        return SetParametersResult(successful=True)
+
+    def reset_episode_callback(self, request, response):
+        if request.environment:
+            result = self.set_parameters([Parameter("environment", value=request.environment)])[0]
+            if not result.successful:
+                response.success = False
+                response.message = result.reason
+                return response
+        self._reset(request.seed, request.episode)
+        response.success = True
+        response.message = (
+            f"episode {request.episode} of seed {request.seed} in '{self.sim.environment.name}'"
+        )
+        response.stamp = stamp_of(self._sim_time_ns)
+        return response
+
+    def _reset(self, seed: int, episode: int) -> None:
+        environment = self._pending_environment or self.sim.environment
+        self._pending_environment = None
+        self.sim = (
+            KheperaSim(environment, self._sim_params())
+            if (self.sim.params != self._sim_params())
+            else self.sim
+        )
+        self._command = Twist()
+        observation = self.sim.reset(seed=seed, episode=episode, environment=environment)
+        self._markers_publisher.publish(
+            world_markers(environment, self.get_parameter("home_radius").value)
+        )
+        self._advance_clock(0.0)
+        self._publish(observation)
+
+    def cmd_vel_callback(self, message: Twist) -> None:
+        if self._timer is not None:
+            self._command = message
+            return
+        self._step(message, self.sim.params.control_period)
+
+    def timer_callback(self) -> None:
+        self._step(self._command, 1.0 / self.get_parameter("rate").value)
+
+    def _step(self, command: Twist, duration: float) -> None:
+        try:
+            observation = self.sim.step_twist(command.linear.x, command.angular.z, duration)
+        except ValueError as error:
+            self.get_logger().warning(f"ignored cmd_vel: {error}")
+            return
+        self._advance_clock(duration)
+        self._publish(observation)
+
+    def _advance_clock(self, seconds: float) -> None:
+        self._sim_time_ns += round(seconds * 1e9)
+        self._clock_publisher.publish(Clock(clock=stamp_of(self._sim_time_ns)))
+
+    def _publish(self, observation: Observation) -> None:
+        stamp = stamp_of(self._sim_time_ns)
+        max_range = self.sim.params.ir_max_range
+        for index, publisher in enumerate(self._range_publishers):
+            message = Range(
+                radiation_type=Range.INFRARED,
+                field_of_view=IR_FIELD_OF_VIEW,
+                min_range=0.0,
+                max_range=max_range,
+                range=float(observation.ir_range[index]),
+            )
+            message.header.stamp = stamp
+            message.header.frame_id = f"ps{index}"
+            publisher.publish(message)
+        for index, publisher in enumerate(self._light_publishers):
+            message = Illuminance(illuminance=float(observation.ambient[index]))
+            message.header.stamp = stamp
+            message.header.frame_id = f"ls{index}"
+            publisher.publish(message)
+        self._truth_publisher.publish(odometry_message(observation.pose, "world", stamp))
+        self._odom_publisher.publish(odometry_message(observation.odom, "odom", stamp))
+        if observation.step % TRACE_EVERY == 0:
+            self._publish_trace()
+
+    def _publish_trace(self) -> None:
+        trace = Marker(ns="trace", id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
+        trace.header.frame_id = "world"
+        trace.scale.x = 0.002
+        trace.color.b = trace.color.a = 1.0
+        trace.points = [Point(x=float(x), y=float(y)) for x, y, _ in self.sim.trace]
+        self._trace_publisher.publish(trace)
+
+
+def main(args=None) -> None:
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = KheperaSimNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

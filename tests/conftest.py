@@ -1,0 +1,57 @@
+"""Settings shared by every test tier: keep ROS on loopback, on a domain of this run's own.
+
+The environment is set when pytest imports this file, before any test module imports rclpy,
+and child processes (tests/process) inherit it. rclpy itself is imported only inside the
+``ros_context`` fixture, so pure tests never load it.
+"""
+
+import os
+import random
+import sys
+from pathlib import Path
+
+import pytest
+
+# Nothing may leave loopback. An empty value counts as unset (ROS would fall back to SUBNET).
+if not os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE'):
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+# One random domain per test run, so parallel runs on one machine do not see each other.
+# 1..101 keeps Fast DDS's ports clear of the Linux ephemeral range.
+if not os.environ.get('ROS_DOMAIN_ID'):
+    os.environ['ROS_DOMAIN_ID'] = str(random.SystemRandom().randint(1, 101))
+# The pip wheels' ament index lives at the environment prefix.
+if not os.environ.get('AMENT_PREFIX_PATH'):
+    os.environ['AMENT_PREFIX_PATH'] = sys.prefix
+
+_TESTS_DIR = Path(__file__).resolve().parent
+_TIER_MARKERS = {'graph': 'graph', 'process': 'process'}
+
+
+def pytest_report_header(config):
+    return (f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
+            f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark tests by tier directory, so `-m "not process"` works without per-file marks."""
+    for item in items:
+        try:
+            tier = Path(item.path).resolve().relative_to(_TESTS_DIR).parts[0]
+        except ValueError:
+            continue
+        marker = _TIER_MARKERS.get(tier)
+        if marker is not None and item.get_closest_marker(marker) is None:
+            item.add_marker(marker)
+
+
+@pytest.fixture
+def ros_context():
+    """Yield an initialised rclpy Context of its own; shut it down after the test."""
+    import rclpy
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)
