@@ -50,6 +50,7 @@ message(STATUS "aem_interfaces: AMENT_PREFIX_PATH=$ENV{AMENT_PREFIX_PATH}")
 
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
@@ -61,7 +62,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/Classify.srv"
   "srv/ListCases.srv"
   "srv/CaseBaseFile.srv"
-  DEPENDENCIES std_msgs
+  DEPENDENCIES builtin_interfaces std_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

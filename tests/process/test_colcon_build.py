@@ -40,8 +40,12 @@ EXPECTED_MSGS = {
 }
 EXPECTED_SRVS = {
     'ResetEpisode': (
-        {'environment': 'string', 'seed': 'uint64', 'episode': 'uint64'}, RESULT),
-    'StartEpisode': ({'s_max': 'uint32'}, RESULT),
+        {'environment': 'string', 'seed': 'uint64', 'episode': 'uint64'},
+        {**RESULT, 'stamp': 'builtin_interfaces/Time'}),
+    'StartEpisode': (
+        {'start_stamp': 'builtin_interfaces/Time', 's_max': 'uint32', 'environment': 'string',
+         'seed': 'uint64', 'episode': 'uint64'},
+        RESULT),
     'StoreCase': (
         {'label': 'string', 'environment': 'string', 'actions': 'sequence<uint8>'},
         {**RESULT, 'case_count': 'uint32'}),

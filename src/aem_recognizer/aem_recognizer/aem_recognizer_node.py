@@ -72,6 +72,9 @@ class _Collection:
         self.episode = episode
         self.symbols: list[int] = []
         self.result_actions: tuple[int, ...] | None = None  # set when a result closes it
+        self.next_step = 0
+        self.gap = False  # a step number was skipped: a message was lost or reordered
+        self.closed = False  # an episode result has closed it
         self.checked = False
 
 
@@ -194,10 +197,14 @@ class RecognizerNode(Node):
                 f'episode {msg.episode} step {msg.step}: action {msg.action} is outside '
                 '1..4; ignored')
             return
-        if msg.step != len(collection.symbols):
+        if msg.step != collection.next_step:
+            collection.gap = True
+            after = (f'follows step {collection.next_step - 1}' if collection.symbols
+                     else 'is the first one received')
             self.get_logger().warning(
-                f'episode {msg.episode}: step {msg.step} arrived as symbol '
-                f'{len(collection.symbols)} (lost or reordered action messages?)')
+                f'episode {msg.episode}: step {msg.step} {after} (lost or reordered action '
+                'messages?)')
+        collection.next_step = msg.step + 1
         collection.symbols.append(msg.action)
         if (collection.result_actions is not None
                 and len(collection.symbols) >= len(collection.result_actions)):
@@ -205,6 +212,8 @@ class RecognizerNode(Node):
 
     def episode_result_callback(self, msg: EpisodeResult) -> None:
         collection = self._collection
+        if collection is not None and collection.closed:
+            collection = None  # closed by an earlier result: nothing collected for this one
         collected = tuple(collection.symbols) if collection else ()
         actions = tuple(msg.actions)
         if actions:
@@ -226,9 +235,11 @@ class RecognizerNode(Node):
             return
         self._last_sequence = sequence
         self._last_environment = msg.environment
+        if collection is not None:
+            collection.closed = True
         if collection is not None and actions:
             collection.result_actions = actions
-            if len(collected) >= len(actions):
+            if len(collected) >= len(actions) or collection.gap:
                 self._finish_check(collection)
         elif not actions:
             self.get_logger().warning(
@@ -372,7 +383,11 @@ class RecognizerNode(Node):
 
     def _read_case_base(self, path: str, padding: Padding) -> CaseBase:
         """Load a file; its cases are compared with the node's padding."""
-        loaded = CaseBase.load(os.path.expanduser(path))
+        try:
+            loaded = CaseBase.load(os.path.expanduser(path))
+        except OSError as error:
+            raise CaseBaseError(f'cannot load case base {path!r}: {error.strerror or error}',
+                                path=path) from error
         if loaded.padding is not padding:
             self.get_logger().warning(
                 f'case base {path!r} was saved with padding {loaded.padding.value!r}; this '

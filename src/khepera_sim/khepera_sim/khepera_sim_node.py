@@ -255,7 +255,8 @@ class KheperaSimNode(Node):
         self._markers_publisher.publish(
             world_markers(environment, self.get_parameter("home_radius").value)
         )
-        self._advance_clock(0.0)
+        # A new stamp: the previous episode's last observation must not be taken for this one.
+        self._advance_clock(self.sim.params.control_period)
         self._publish(observation)
 
     def cmd_vel_callback(self, message: Twist) -> None:

@@ -1,0 +1,368 @@
+"""Record topics to a rosbag2 bag (MCAP storage) without the ros2 CLI, and read bags back.
+
+`BagRecorder` subscribes with ``raw=True``, so rclpy hands over the serialized CDR bytes, and
+writes them unchanged with ``rosbags.rosbag2.Writer`` (rosbag2 format version 9, MCAP
+storage). Each topic's connection carries its message definition and RIHS01 type hash from a
+``rosbags`` typestore of ROS 2 Jazzy; types the store does not know (the project's
+``aem_interfaces``) are registered from the ``.msg`` files the interface package installs in
+its share directory, found through the ament index.
+
+Timestamps *(choice)*: each message is stamped with its receive time on the recording node's
+clock, as ``ros2 bag record`` does; with ``use_sim_time`` that is the simulated time of the
+last ``/clock``. Header stamps are not used: not every message has a header (MarkerArray has
+none at the top level), publishers may leave them zero, and several topics stamped by
+different publishers would interleave out of receive order. Readers return messages in
+timestamp order, ties in the order they were received; a clock that goes back (a restarted
+simulation) reorders them accordingly.
+
+QoS per topic: a topic spec is ``(topic, MsgType)`` or ``(topic, MsgType, QoSProfile)``.
+Without a profile the recorder subscribes reliable, volatile, keep-last 1000; use
+`LATCHED_QOS` for transient-local publishers such as ``world_markers`` (so the recorder also
+gets the message published before it subscribed) and `SENSOR_RECORD_QOS` (best effort) for
+publishers that may be best effort (a reliable subscription does not match them). The
+subscription's profile is written as the topic's offered QoS, which is what a later
+``ros2 bag play`` would publish with.
+
+A recorder never overwrites: a path that already exists (file, directory or link) is refused
+with `BagExistsError` before anything is created.
+
+Readers: `read_action_sequence` (rosbags), `read_action_sequence_mcap` (the independent
+``mcap`` and ``mcap_ros2`` readers, MCAP storage only) and `bag_topics`. Both sequence
+readers decode with the message definitions stored in the bag, so reading needs no
+``aem_interfaces`` install.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import re
+import sys
+import threading
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any, Self
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.highlevel import AnyReader
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer, WriterError
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys.store import Typestore
+
+ACTION_TYPE = 'aem_interfaces/msg/ActionStep'
+
+RECORD_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=100,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+SENSOR_RECORD_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1000,
+    reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+
+TopicSpec = tuple[str, type] | tuple[str, type, QoSProfile]
+
+
+class BagExistsError(FileExistsError):
+    """The bag path exists already; the recorder never overwrites or deletes data."""
+
+
+class MessageDefinitionError(LookupError):
+    """A message type whose definition cannot be found, so its topic cannot be recorded."""
+
+
+def default_topics() -> list[TopicSpec]:
+    """The AEM graph's topics (DESIGN.md), relative to the recording node's namespace."""
+    from aem_interfaces.msg import ActionStep, EpisodeResult
+    from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import Illuminance, Range
+    from visualization_msgs.msg import MarkerArray
+
+    topics: list[TopicSpec] = [
+        ('action', ActionStep),
+        ('episode_result', EpisodeResult),
+        ('cmd_vel', Twist),
+        ('world_markers', MarkerArray, LATCHED_QOS),
+    ]
+    topics += [(f'ps{i}', Range, SENSOR_RECORD_QOS) for i in range(8)]
+    topics += [(f'ls{i}', Illuminance, SENSOR_RECORD_QOS) for i in range(8)]
+    topics += [('odom', Odometry, SENSOR_RECORD_QOS),
+               ('ground_truth', Odometry, SENSOR_RECORD_QOS)]
+    return topics
+
+
+def ros_type_name(msg_type: type) -> str:
+    """Return 'pkg/msg/Name' for a generated message class such as sensor_msgs.msg.Range."""
+    parts = getattr(msg_type, '__module__', '').split('.')
+    if (not isinstance(msg_type, type) or len(parts) < 2 or parts[1] != 'msg'
+            or not hasattr(msg_type, 'get_fields_and_field_types')):
+        raise TypeError(f'expected a generated ROS message class, got {msg_type!r}')
+    return f'{parts[0]}/msg/{msg_type.__name__}'
+
+
+def message_definition_path(type_name: str) -> Path:
+    """Return the installed .msg file of 'pkg/msg/Name' (ament index, else <prefix>/share)."""
+    package, _, name = type_name.split('/')
+    tried = []
+    shares = []
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        shares.append(Path(get_package_share_directory(package)))
+    except (ImportError, LookupError, OSError) as error:  # not found, or no index set
+        tried.append(f'ament index: {error}')
+    shares.append(Path(sys.prefix) / 'share' / package)
+    for share in shares:
+        path = share / 'msg' / f'{name}.msg'
+        if path.is_file():
+            return path
+        tried.append(f'no {path}')
+    raise MessageDefinitionError(
+        f'cannot find the definition of {type_name}: ' + '; '.join(tried)
+        + f' (is {package} installed, and AMENT_PREFIX_PATH set?)')
+
+
+def register_message_type(typestore: Typestore, type_name: str) -> None:
+    """Register `type_name` and the types it uses from their .msg files, if not yet known."""
+    found: dict[str, Any] = {}
+    pending = [type_name]
+    while pending:
+        name = pending.pop()
+        if name in typestore.fielddefs or name in found:
+            continue
+        text = message_definition_path(name).read_text(encoding='utf-8')
+        parsed = get_types_from_msg(text, name)
+        found.update(parsed)
+        for _, fields in parsed.values():
+            pending.extend(_referenced_types(fields))
+    if found:
+        typestore.register(found)
+
+
+def _referenced_types(node: Any) -> Iterable[str]:
+    """Yield the 'pkg/msg/Name' strings inside a rosbags field-definition tree."""
+    if isinstance(node, str):
+        if node.count('/') == 2 and '/msg/' in node:
+            yield node
+    elif isinstance(node, (tuple, list)):
+        for item in node:
+            yield from _referenced_types(item)
+
+
+def _bag_qos(profile: QoSProfile) -> Qos:
+    def duration(value: Any) -> QosTime:
+        sec, nsec = divmod(int(value.nanoseconds), 1_000_000_000)
+        return QosTime(sec, nsec)
+
+    return Qos(
+        history=QosHistory[profile.history.name],
+        depth=profile.depth,
+        reliability=QosReliability[profile.reliability.name],
+        durability=QosDurability[profile.durability.name],
+        deadline=duration(profile.deadline),
+        lifespan=duration(profile.lifespan),
+        liveliness=QosLiveliness[profile.liveliness.name],
+        liveliness_lease_duration=duration(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions,
+    )
+
+
+class BagRecorder:
+    """Writes every message of the given topics, as received, to a new rosbag2 MCAP bag."""
+
+    def __init__(self, node: Node, path: str | os.PathLike[str],
+                 topics: Sequence[TopicSpec] | None = None) -> None:
+        self._node = node
+        self._path = Path(path)
+        specs = list(default_topics() if topics is None else topics)
+        resolved = []
+        for spec in specs:
+            if len(spec) not in (2, 3):
+                raise ValueError(f'topic spec {spec!r}: expected (topic, MsgType[, QoSProfile])')
+            topic, msg_type = spec[0], spec[1]
+            qos = spec[2] if len(spec) == 3 else RECORD_QOS
+            if not isinstance(qos, QoSProfile):
+                raise TypeError(f'topic spec {spec!r}: the QoS must be a QoSProfile')
+            resolved.append((node.resolve_topic_name(topic), msg_type, ros_type_name(msg_type),
+                             qos))
+        names = [r[0] for r in resolved]
+        if duplicates := sorted({n for n in names if names.count(n) > 1}):
+            raise ValueError(f'topics listed more than once: {", ".join(duplicates)}')
+
+        typestore = get_typestore(Stores.ROS2_JAZZY)
+        for _, _, type_name, _ in resolved:
+            register_message_type(typestore, type_name)
+
+        if os.path.lexists(self._path):
+            raise BagExistsError(
+                f'bag path {str(self._path)!r} already exists; refusing to overwrite it '
+                '(choose a new path; nothing was changed)')
+        self._lock = threading.Lock()
+        self._writer = Writer(self._path, version=9, storage_plugin=StoragePlugin.MCAP)
+        try:
+            self._writer.open()  # creates the directory; fails if it appeared meanwhile
+        except WriterError as error:
+            raise BagExistsError(f'cannot create bag {str(self._path)!r}: {error}') from error
+        self._counts: dict[str, int] = {}
+        self._subscriptions = []
+        self._write_failed = False
+        self._closed = False
+        try:
+            for topic, msg_type, type_name, qos in resolved:
+                connection = self._writer.add_connection(
+                    topic, type_name, typestore=typestore,
+                    offered_qos_profiles=[_bag_qos(qos)])
+                self._counts[topic] = 0
+                self._subscriptions.append(node.create_subscription(
+                    msg_type, topic, functools.partial(self.message_callback, connection),
+                    qos, raw=True))
+        except BaseException:
+            self.close()
+            raise
+        node.get_logger().info(
+            f'recording {len(resolved)} topics to {str(self._path)!r}')
+
+    @property
+    def path(self) -> Path:
+        return self._path
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written so far, per resolved topic name."""
+        with self._lock:
+            return dict(self._counts)
+
+    def message_callback(self, connection: Any, data: bytes) -> None:
+        stamp = self._node.get_clock().now().nanoseconds
+        with self._lock:
+            if self._closed:
+                return
+            try:
+                self._writer.write(connection, stamp, data)
+            except (OSError, WriterError) as error:  # a full disk must not stop the executor
+                if not self._write_failed:
+                    self._write_failed = True
+                    self._node.get_logger().error(
+                        f'bag {str(self._path)!r}: cannot write {connection.topic}: {error}')
+                return
+            self._counts[connection.topic] += 1
+
+    def close(self) -> None:
+        """Stop recording and finish the bag (index and metadata.yaml); safe to repeat."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+        for subscription in self._subscriptions:
+            self._node.destroy_subscription(subscription)
+        self._subscriptions.clear()
+        with self._lock:
+            self._writer.close()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+
+# --- readers ------------------------------------------------------------------------------
+
+
+def _absolute(topic: str) -> str:
+    return topic if topic.startswith('/') else '/' + topic
+
+
+def read_action_sequence(bag_path: str | os.PathLike[str], topic: str = '/action') -> list[int]:
+    """Return the ActionStep.action values of `topic` in timestamp order, read with rosbags."""
+    topic = _absolute(topic)
+    with AnyReader([Path(bag_path)],
+                   default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        connections = [c for c in reader.connections if c.topic == topic]
+        if not connections:
+            known = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
+            raise ValueError(f'bag {os.fspath(bag_path)!r} has no topic {topic!r} '
+                             f'(topics: {known})')
+        for connection in connections:
+            if connection.msgtype != ACTION_TYPE:
+                raise ValueError(f'topic {topic!r} is {connection.msgtype}, not {ACTION_TYPE}')
+        return [int(reader.deserialize(raw, connection.msgtype).action)
+                for connection, _, raw in reader.messages(connections=connections)]
+
+
+def _mcap_files(bag_path: Path) -> list[Path]:
+    """The MCAP files of a rosbag2 directory in recording order (or the file itself)."""
+    if bag_path.is_file():
+        return [bag_path]
+    metadata = bag_path / 'metadata.yaml'
+    if metadata.is_file():
+        import yaml
+
+        info = yaml.safe_load(metadata.read_text(encoding='utf-8'))
+        info = info.get('rosbag2_bagfile_information', {}) if isinstance(info, dict) else {}
+        storage = info.get('storage_identifier')
+        if storage is not None and storage != 'mcap':
+            raise ValueError(f'bag {str(bag_path)!r} uses {storage!r} storage, not MCAP; '
+                             'read it with read_action_sequence')
+        files = [bag_path / name for name in info.get('relative_file_paths', [])]
+        if files:
+            return files
+    files = list(bag_path.glob('*.mcap'))
+    if not files:
+        raise FileNotFoundError(f'no MCAP file in bag {str(bag_path)!r}')
+
+    def split_index(path: Path) -> tuple[int, str]:
+        match = re.search(r'_(\d+)\.mcap$', path.name)
+        return (int(match.group(1)) if match else -1, path.name)
+
+    return sorted(files, key=split_index)
+
+
+def read_action_sequence_mcap(bag_path: str | os.PathLike[str], topic: str = '/action'
+                              ) -> list[int]:
+    """Return the ActionStep.action values of `topic`, read with the mcap/mcap_ros2 packages."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    topic = _absolute(topic)
+    values: list[int] = []
+    seen = False
+    for path in _mcap_files(Path(bag_path)):
+        with open(path, 'rb') as stream:
+            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            summary = reader.get_summary()
+            if summary is not None:
+                channels = [c for c in summary.channels.values() if c.topic == topic]
+                for channel in channels:
+                    schema = summary.schemas.get(channel.schema_id)
+                    if schema is not None and schema.name != ACTION_TYPE:
+                        raise ValueError(f'topic {topic!r} is {schema.name}, not {ACTION_TYPE}')
+                seen = seen or bool(channels)
+            for _, _, _, message in reader.iter_decoded_messages(topics=[topic]):
+                seen = True
+                values.append(int(message.action))
+    if not seen:
+        raise ValueError(f'bag {os.fspath(bag_path)!r} has no topic {topic!r}')
+    return values
+
+
+def bag_topics(bag_path: str | os.PathLike[str]) -> dict[str, tuple[str, int]]:
+    """Return {topic: (message type, message count)} from a rosbag2 bag's metadata."""
+    with Reader(Path(bag_path)) as reader:
+        return {topic: (info.msgtype or '', info.msgcount)
+                for topic, info in sorted(reader.topics.items())}

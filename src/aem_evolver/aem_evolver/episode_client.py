@@ -1,0 +1,204 @@
+"""Drive episodes through the ROS graph over its services, like nav2's BasicNavigator.
+
+Every wait has a deadline: a missing answer, or an episode that makes no progress for
+`stall_timeout` seconds, raises GraphError instead of hanging.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from aem_interfaces.msg import ActionStep, EpisodeResult
+from aem_interfaces.srv import Classify, ResetEpisode, StartEpisode, StoreCase
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.executors import Executor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+
+RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+ACTION_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class GraphError(RuntimeError):
+    """A node of the graph did not answer, refused a request, or stalled."""
+
+
+@dataclass(frozen=True)
+class GraphNames:
+    """Where the graph's nodes are (node names as created by `aem launch`)."""
+
+    sim: str = "khepera_sim_node"
+    behavior: str = "aem_behavior_node"
+    recognizer: str = "aem_recognizer_node"
+
+
+@dataclass(frozen=True)
+class GraphEpisode:
+    """An episode as the graph ran it."""
+
+    environment: str
+    seed: int
+    episode: int
+    actions: tuple[int, ...]
+    states: tuple[int, ...]
+    escaped: bool
+    homed: bool
+
+    @property
+    def length(self) -> int:
+        return len(self.actions)
+
+
+class EpisodeClient:
+    """Runs episodes through the simulator, behaviour and recogniser nodes."""
+
+    def __init__(
+        self,
+        node: Node,
+        executor: Executor,
+        names: GraphNames | None = None,
+        service_timeout: float = 10.0,
+        stall_timeout: float = 10.0,
+    ) -> None:
+        self.node = node
+        self.executor = executor
+        self.names = names or GraphNames()
+        self.service_timeout = service_timeout
+        self.stall_timeout = stall_timeout
+        self._reset = node.create_client(ResetEpisode, "reset_episode")
+        self._start = node.create_client(StartEpisode, "start_episode")
+        self._store = node.create_client(StoreCase, "store_case")
+        self._classify = node.create_client(Classify, "classify")
+        self._clear = node.create_client(Trigger, "clear_cases")
+        self._set_genome = node.create_client(
+            SetParameters, f"/{self.names.behavior}/set_parameters"
+        )
+        self._results: list[EpisodeResult] = []
+        self._steps: list[ActionStep] = []
+        self._last_progress = time.monotonic()
+        self._result_sub = node.create_subscription(
+            EpisodeResult, "episode_result", self._results.append, RELIABLE
+        )
+        self._action_sub = node.create_subscription(
+            ActionStep, "action", self.action_callback, ACTION_QOS
+        )
+
+    def action_callback(self, message: ActionStep) -> None:
+        self._steps.append(message)
+        self._last_progress = time.monotonic()
+
+    def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
+        """Spin the executor until `done()`; raise GraphError after `timeout` seconds."""
+        deadline = time.monotonic() + timeout
+        while not done():
+            if time.monotonic() > deadline:
+                raise GraphError(f"timed out after {timeout:.1f} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def wait_for_graph(self, recognizer: bool = True, timeout: float | None = None) -> None:
+        """Wait until every service answers and the topics between nodes are matched."""
+        timeout = self.service_timeout if timeout is None else timeout
+        clients = [self._reset, self._start, self._set_genome]
+        if recognizer:
+            clients += [self._store, self._classify, self._clear]
+        for client in clients:
+            self.spin_until(client.service_is_ready, timeout, f"service {client.srv_name}")
+        self.spin_until(
+            lambda: self._result_sub.get_publisher_count() > 0
+            and self._action_sub.get_publisher_count() > 0,
+            timeout,
+            "the behaviour's action and episode_result topics",
+        )
+        for topic in ("cmd_vel", "ps0", "ls7", "odom"):
+            self.spin_until(
+                lambda topic=topic: self.node.count_publishers(topic) > 0
+                and self.node.count_subscribers(topic) > 0,
+                timeout,
+                f"topic {topic} to have a publisher and a subscriber",
+            )
+
+    def call(self, client, request, what: str):
+        """Call a service and wait for the answer with a deadline."""
+        if not client.service_is_ready():
+            self.spin_until(client.service_is_ready, self.service_timeout, f"service {what}")
+        future = client.call_async(request)
+        self.spin_until(future.done, self.service_timeout, f"the answer of {what}")
+        return future.result()
+
+    def set_genome(self, genome: Sequence[int]) -> None:
+        """Set the behaviour node's genome parameter (validated by the node)."""
+        value = ParameterValue(
+            type=ParameterType.PARAMETER_INTEGER_ARRAY, integer_array_value=[int(g) for g in genome]
+        )
+        request = SetParameters.Request(parameters=[ParameterMsg(name="genome", value=value)])
+        result = self.call(self._set_genome, request, "set_parameters(genome)").results[0]
+        if not result.successful:
+            raise GraphError(f"the behaviour refused the genome: {result.reason}")
+
+    def run_episode(
+        self, environment: str, seed: int, episode: int, s_max: int = 0
+    ) -> GraphEpisode:
+        """Reset the simulator, arm the behaviour and wait for the episode's end."""
+        reset = self.call(
+            self._reset,
+            ResetEpisode.Request(environment=environment, seed=seed, episode=episode),
+            "reset_episode",
+        )
+        if not reset.success:
+            raise GraphError(f"the simulator refused the reset: {reset.message}")
+        self._results.clear()
+        self._steps.clear()
+        start = self.call(
+            self._start,
+            StartEpisode.Request(
+                start_stamp=reset.stamp, s_max=s_max, environment=environment, seed=seed,
+                episode=episode,
+            ),
+            "start_episode",
+        )
+        if not start.success:
+            raise GraphError(f"the behaviour refused to start: {start.message}")
+        self._last_progress = time.monotonic()
+        while not self._results:
+            if time.monotonic() - self._last_progress > self.stall_timeout:
+                raise GraphError(
+                    f"episode {episode} in {environment!r} stalled: no action for "
+                    f"{self.stall_timeout:.1f} s after {len(self._steps)} actions"
+                )
+            self.executor.spin_once(timeout_sec=0.05)
+        result = self._results[-1]
+        return GraphEpisode(
+            environment=environment,
+            seed=seed,
+            episode=episode,
+            actions=tuple(result.actions),
+            states=tuple(step.state for step in self._steps),
+            escaped=result.escaped,
+            homed=result.homed,
+        )
+
+    def store_case(self, label: str, environment: str = "") -> int:
+        """Store the last episode as a case; returns the case count."""
+        answer = self.call(
+            self._store, StoreCase.Request(label=label, environment=environment), "store_case"
+        )
+        if not answer.success:
+            raise GraphError(f"store_case refused: {answer.message}")
+        return answer.case_count
+
+    def classify(self) -> tuple[str, str, float]:
+        """Classify the last episode: (label, environment of the nearest case, distance)."""
+        answer = self.call(self._classify, Classify.Request(), "classify")
+        if not answer.success:
+            raise GraphError(f"classify refused: {answer.message}")
+        return answer.label, answer.environment, answer.distance
+
+    def clear_cases(self) -> None:
+        answer = self.call(self._clear, Trigger.Request(), "clear_cases")
+        if not answer.success:
+            raise GraphError(f"clear_cases refused: {answer.message}")

@@ -1,0 +1,75 @@
+"""Simulator + behaviour (+ driver) in one process: one episode through the real graph."""
+
+import numpy as np
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from aem_behavior.aem_behavior_node import BehaviorNode
+from aem_behavior.episode import run_episode
+from aem_behavior.library import builtin_genome
+from aem_evolver.episode_client import EpisodeClient, GraphError
+from khepera_sim.environment import load_environment
+from khepera_sim.khepera_sim_node import KheperaSimNode
+from khepera_sim.simulator import KheperaSim
+
+
+@pytest.fixture
+def graph(ros_context):
+    executor = SingleThreadedExecutor(context=ros_context)
+    sim = KheperaSimNode(context=ros_context)
+    behavior = BehaviorNode(context=ros_context)
+    driver = Node("test_driver", context=ros_context)
+    for node in (sim, behavior, driver):
+        executor.add_node(node)
+    client = EpisodeClient(driver, executor, stall_timeout=5.0)
+    client.wait_for_graph(recognizer=False)
+    yield sim, behavior, client
+    for node in (sim, behavior, driver):
+        executor.remove_node(node)
+        node.destroy_node()
+    executor.shutdown()
+
+
+def test_graph_episode_equals_the_pure_core(graph):
+    _, _, client = graph
+    genome = builtin_genome("wall_following")
+    result = client.run_episode("small-empty", seed=5, episode=3)
+    reference = run_episode(KheperaSim(load_environment("small-empty")), genome, 5, 3)
+    assert reference.homed and result.homed and result.escaped
+    assert result.actions == tuple(int(a) for a in reference.actions)
+    assert result.states == tuple(int(s) for s in reference.states)
+
+
+def test_same_episode_twice_gives_the_same_sequence(graph):
+    _, _, client = graph
+    first = client.run_episode("L", seed=9, episode=0, s_max=300)
+    other = client.run_episode("L", seed=9, episode=1, s_max=300)
+    again = client.run_episode("L", seed=9, episode=0, s_max=300)
+    assert first.length == 300 or first.homed
+    assert first.actions == again.actions
+    assert first.actions != other.actions
+
+
+def test_genome_change_and_s_max_through_the_graph(graph):
+    _, _, client = graph
+    spin = np.full(72, 1, dtype=np.uint8)  # A2 everywhere: turns in place, never escapes
+    client.set_genome(spin)
+    result = client.run_episode("empty", seed=1, episode=0, s_max=40)
+    assert result.actions == (2,) * 40
+    assert not result.escaped and not result.homed
+    with pytest.raises(GraphError, match="gene 0 must be in 0..3"):
+        client.set_genome([7] + [0] * 71)
+
+
+def test_bad_parameters_are_rejected_with_a_reason(graph):
+    sim, behavior, client = graph
+    result = sim.set_parameters([Parameter("environment", value="no-such-place")])[0]
+    assert not result.successful and "no-such-place" in result.reason
+    result = sim.set_parameters([Parameter("real_time_factor", value=-1.0)])[0]
+    assert not result.successful and "real_time_factor" in result.reason
+    result = behavior.set_parameters([Parameter("genome", value=[0] * 71)])[0]
+    assert not result.successful and "expected 72 genes" in result.reason
+    with pytest.raises(GraphError, match="no-such-place"):
+        client.run_episode("no-such-place", seed=0, episode=0)
