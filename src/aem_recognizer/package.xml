@@ -7,6 +7,7 @@
   <maintainer email="aem-ga@example.com">AEM-GA developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>khepera_sim</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>aem_interfaces</exec_depend>
   <exec_depend>std_srvs</exec_depend>

@@ -196,3 +196,41 @@ def test_unknown_type_fails_before_creating_anything(nodes, tmp_path):
     finally:
         recording.message_definition_path = original
     assert not (tmp_path / 'b').exists()
+
+
+def test_timestamps_follow_sim_time(ros_context, nodes, tmp_path):
+    from aem_interfaces.msg import ActionStep
+    from builtin_interfaces.msg import Time
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rosbags.rosbag2 import Reader
+    from rosgraph_msgs.msg import Clock
+
+    from aem_bringup.recording import RECORD_QOS, BagRecorder
+
+    executor, publisher, _ = nodes
+    sim_node = Node('recording_test_sim_recorder', context=ros_context,
+                    parameter_overrides=[Parameter('use_sim_time', value=True)])
+    executor.add_node(sim_node)
+    try:
+        clock_pub = publisher.create_publisher(Clock, '/clock', 10)
+        action_pub = publisher.create_publisher(ActionStep, 'action', RECORD_QOS)
+        sim_seconds = 42
+
+        def clock_set() -> bool:
+            clock_pub.publish(Clock(clock=Time(sec=sim_seconds, nanosec=5)))
+            return sim_node.get_clock().now().nanoseconds == sim_seconds * 10**9 + 5
+
+        spin_until(executor, clock_set, 'the simulated clock')
+        bag = tmp_path / 'sim'
+        with BagRecorder(sim_node, bag, [('action', ActionStep)]) as recorder:
+            spin_until(executor, lambda: action_pub.get_subscription_count() >= 1,
+                       'the recorder to subscribe')
+            action_pub.publish(ActionStep(action=2))
+            spin_until(executor, lambda: recorder.counts['/action'] == 1, 'the action')
+        with Reader(bag) as reader:
+            stamps = [timestamp for _, timestamp, _ in reader.messages()]
+        assert stamps == [sim_seconds * 10**9 + 5]
+    finally:
+        executor.remove_node(sim_node)
+        sim_node.destroy_node()

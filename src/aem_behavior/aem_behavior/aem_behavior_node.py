@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import rclpy
 from aem_interfaces.msg import ActionStep, EpisodeResult
@@ -20,6 +18,7 @@ from aem_behavior.episode import HOME_RADIUS, S_MAX, HomingMonitor
 from aem_behavior.genome import GenomeError, genome_action, validate_genome
 from aem_behavior.library import builtin_genome
 from aem_behavior.states import state_index
+from khepera_sim.ros_environment import prepare_ros_environment
 from khepera_sim.simulator import SENSOR_COUNT, SimParams, action_twist
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -212,7 +211,7 @@ class BehaviorNode(Node):
 
 
 def main(args=None) -> None:
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    prepare_ros_environment()
     rclpy.init(args=args)
     node = None
     try:

@@ -86,14 +86,17 @@ def default_topics() -> list[TopicSpec]:
     from aem_interfaces.msg import ActionStep, EpisodeResult
     from geometry_msgs.msg import Twist
     from nav_msgs.msg import Odometry
+    from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import Illuminance, Range
-    from visualization_msgs.msg import MarkerArray
+    from visualization_msgs.msg import Marker, MarkerArray
 
     topics: list[TopicSpec] = [
         ('action', ActionStep),
         ('episode_result', EpisodeResult),
         ('cmd_vel', Twist),
         ('world_markers', MarkerArray, LATCHED_QOS),
+        ('trace', Marker, LATCHED_QOS),
+        ('/clock', Clock, SENSOR_RECORD_QOS),
     ]
     topics += [(f'ps{i}', Range, SENSOR_RECORD_QOS) for i in range(8)]
     topics += [(f'ls{i}', Illuminance, SENSOR_RECORD_QOS) for i in range(8)]
@@ -233,6 +236,10 @@ class BagRecorder:
         node.get_logger().info(
             f'recording {len(resolved)} topics to {str(self._path)!r}')
 
+    def matched(self) -> bool:
+        """True once every recorded topic has a publisher (nothing will be missed)."""
+        return all(sub.get_publisher_count() > 0 for sub in self._subscriptions)
+
     @property
     def path(self) -> Path:
         return self._path
@@ -303,6 +310,20 @@ def read_action_sequence(bag_path: str | os.PathLike[str], topic: str = '/action
                 raise ValueError(f'topic {topic!r} is {connection.msgtype}, not {ACTION_TYPE}')
         return [int(reader.deserialize(raw, connection.msgtype).action)
                 for connection, _, raw in reader.messages(connections=connections)]
+
+
+def read_episode_environment(bag_path: str | os.PathLike[str],
+                             topic: str = '/episode_result') -> str:
+    """The environment named by the last EpisodeResult of the bag (read with rosbags)."""
+    topic = _absolute(topic)
+    with AnyReader([Path(bag_path)],
+                   default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        connections = [c for c in reader.connections if c.topic == topic]
+        results = [reader.deserialize(raw, connection.msgtype)
+                   for connection, _, raw in reader.messages(connections=connections)]
+    if not results:
+        raise ValueError(f'bag {os.fspath(bag_path)!r} holds no message on {topic!r}')
+    return str(results[-1].environment)
 
 
 def _mcap_files(bag_path: Path) -> list[Path]:

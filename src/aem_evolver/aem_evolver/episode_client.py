@@ -9,9 +9,10 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 from aem_interfaces.msg import ActionStep, EpisodeResult
-from aem_interfaces.srv import Classify, ResetEpisode, StartEpisode, StoreCase
+from aem_interfaces.srv import CaseBaseFile, Classify, ResetEpisode, StartEpisode, StoreCase
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -75,6 +76,8 @@ class EpisodeClient:
         self._store = node.create_client(StoreCase, "store_case")
         self._classify = node.create_client(Classify, "classify")
         self._clear = node.create_client(Trigger, "clear_cases")
+        self._save = node.create_client(CaseBaseFile, "save_cases")
+        self._load = node.create_client(CaseBaseFile, "load_cases")
         self._set_genome = node.create_client(
             SetParameters, f"/{self.names.behavior}/set_parameters"
         )
@@ -197,6 +200,18 @@ class EpisodeClient:
         if not answer.success:
             raise GraphError(f"classify refused: {answer.message}")
         return answer.label, answer.environment, answer.distance
+
+    def save_cases(self, path: str | Path) -> None:
+        """Have the recogniser write its case base to `path`."""
+        answer = self.call(self._save, CaseBaseFile.Request(path=str(path)), "save_cases")
+        if not answer.success:
+            raise GraphError(f"save_cases refused: {answer.message}")
+
+    def load_cases(self, path: str | Path) -> None:
+        """Have the recogniser replace its case base with the file at `path`."""
+        answer = self.call(self._load, CaseBaseFile.Request(path=str(path)), "load_cases")
+        if not answer.success:
+            raise GraphError(f"load_cases refused: {answer.message}")
 
     def clear_cases(self) -> None:
         answer = self.call(self._clear, Trigger.Request(), "clear_cases")

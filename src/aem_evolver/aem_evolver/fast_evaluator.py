@@ -16,11 +16,11 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-from aem_recognizer.chain_code import PaddingLike, as_padding
 
 from aem_evolver import kernel
 from aem_evolver.batch import BatchResult, PackedEnvironments, run_episodes
 from aem_evolver.fitness import EpisodeOutcome, Fitness, fitness
+from aem_recognizer.chain_code import PaddingLike, as_padding
 from khepera_sim.environment import Environment
 from khepera_sim.noise import episode_index
 from khepera_sim.simulator import SimParams

@@ -47,6 +47,7 @@ from std_srvs.srv import Trigger
 
 from aem_recognizer.case_base import CaseBase, CaseBaseError, EmptyCaseBaseError
 from aem_recognizer.chain_code import A1, A4, Padding, as_padding, format_actions
+from khepera_sim.ros_environment import prepare_ros_environment
 
 NODE_NAME = 'aem_recognizer_node'
 
@@ -410,7 +411,7 @@ def _describe(error: BaseException) -> str:
 
 
 def main(args=None) -> int:
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    prepare_ros_environment()
     rclpy.init(args=args)
     node = None
     try:

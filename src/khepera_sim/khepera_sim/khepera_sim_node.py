@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
 
 import rclpy
 from aem_interfaces.srv import ResetEpisode
@@ -20,6 +19,7 @@ from sensor_msgs.msg import Illuminance, Range
 from visualization_msgs.msg import Marker, MarkerArray
 
 from khepera_sim.environment import Environment, EnvironmentFileError, load_environment
+from khepera_sim.ros_environment import prepare_ros_environment
 from khepera_sim.simulator import SENSOR_COUNT, KheperaSim, Observation, SimParams
 
 MODES = ("lockstep", "realtime")
@@ -315,7 +315,7 @@ class KheperaSimNode(Node):
 
 
 def main(args=None) -> None:
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    prepare_ros_environment()
     rclpy.init(args=args)
     node = None
     try:

@@ -1,0 +1,353 @@
+"""The `aem` command: start the graph, run, record, train, recognise, draw and evolve."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from khepera_sim.ros_environment import prepare_ros_environment  # noqa: E402
+
+prepare_ros_environment()
+
+
+def _graph_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--multiprocess", action="store_true", help="run each node in its own process"
+    )
+    parser.add_argument(
+        "--executor", default="single", choices=("single", "events", "multi"),
+        help="rclpy executor of the in-process graph (default: single)",
+    )
+    parser.add_argument(
+        "--param", action="append", default=[], metavar="NODE.NAME=VALUE",
+        help="override a node parameter (YAML value), e.g. khepera_sim_node.noise=false",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="aem",
+        description="Action-based Environment Modeling with a GA-evolved Khepera behaviour.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    envs = commands.add_parser("envs", help="list the environments, or draw them")
+    envs.add_argument("--draw", metavar="DIR", type=Path, help="write one PNG each + overview")
+
+    launch = commands.add_parser("launch", help="start the node graph and spin until Ctrl-C")
+    _graph_arguments(launch)
+    launch.add_argument("--duration", type=float, help="stop after this many seconds")
+
+    run = commands.add_parser("run", help="run one episode through the graph (lock-step)")
+    run.add_argument("--env", required=True, help="environment name or file")
+    run.add_argument("--genome", default="wall_following", help="genome name or file")
+    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--episode", type=int, default=0, help="episode index of the noise stream")
+    run.add_argument("--s-max", type=int, default=0, help="episode length limit (0: node's)")
+    run.add_argument("--record", metavar="BAG", type=Path, help="write a rosbag2 (MCAP) bag")
+    run.add_argument("--plot", metavar="PNG", type=Path, help="draw the robot's trace")
+    _graph_arguments(run)
+
+    train = commands.add_parser("train", help="build a case base: one episode per environment")
+    _episode_set_arguments(train)
+    train.add_argument("--cases", required=True, type=Path, help="case base file to write")
+
+    recognize = commands.add_parser("recognize", help="recognise test runs, print confusion")
+    _episode_set_arguments(recognize, required=False)
+    recognize.add_argument("--cases", required=True, type=Path, help="case base file to use")
+    recognize.add_argument(
+        "--bag", type=Path, nargs="+", help="recognise recorded bags offline instead of live runs"
+    )
+
+    demo = commands.add_parser("demo", help="the main job (see README)")
+    demo.add_argument("--out", type=Path, default=Path("out/demo"))
+    return parser
+
+
+def _episode_set_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:
+    parser.add_argument(
+        "--env", action="append", default=[], required=required, metavar="NAME[=LABEL]",
+        help="environment (repeat); LABEL is its class, by default its name",
+    )
+    parser.add_argument("--genome", default="wall_following", help="genome name or file")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--s-max", type=int, default=0)
+    _graph_arguments(parser)
+
+
+def _labelled(items: Sequence[str]) -> list[tuple[str, str]]:
+    pairs = []
+    for item in items:
+        name, _, label = item.partition("=")
+        pairs.append((name, label or name))
+    return pairs
+
+
+def command_envs(args: argparse.Namespace) -> int:
+    from khepera_sim.environment import list_environments, load_environment
+
+    for name in list_environments():
+        env = load_environment(name)
+        x0, y0, x1, y1 = env.bounds()
+        print(
+            f"{name:14s} {1000 * (x1 - x0):4.0f} x {1000 * (y1 - y0):4.0f} mm  "
+            f"{len(env.obstacles)} obstacle(s)  {len(env.lamps)} lamp(s)  {env.description}"
+        )
+    if args.draw:
+        from khepera_sim.drawing import write_environment_pngs
+
+        paths = write_environment_pngs(args.draw)
+        print(f"wrote {len(paths)} PNG files to {args.draw}")
+    return 0
+
+
+def _graph(args: argparse.Namespace, nodes=None):
+    from aem_bringup.graph import DEFAULT_NODES, Graph, parse_overrides
+
+    return Graph(
+        overrides=parse_overrides(args.param),
+        nodes=nodes or DEFAULT_NODES,
+        multiprocess=args.multiprocess,
+        executor_kind=args.executor,
+    )
+
+
+def _client(graph):
+    from aem_evolver.episode_client import EpisodeClient
+
+    client = EpisodeClient(graph.driver, graph.executor)
+    client.wait_for_graph(timeout=30.0)
+    return client
+
+
+def command_launch(args: argparse.Namespace) -> int:
+    with _graph(args) as graph:
+        print("graph running; Ctrl-C to stop", file=sys.stderr)
+        deadline = None if args.duration is None else time.monotonic() + args.duration
+        try:
+            while deadline is None or time.monotonic() < deadline:
+                graph.executor.spin_once(timeout_sec=0.1)
+                graph.check_processes()
+        except KeyboardInterrupt:
+            pass
+    return 0
+
+
+def episode_summary(episode) -> dict:
+    """The machine-readable summary of one episode (what `aem run` prints)."""
+    from aem_recognizer.chain_code import chain_code, format_actions
+
+    return {
+        "environment": episode.environment,
+        "seed": episode.seed,
+        "episode": episode.episode,
+        "length": episode.length,
+        "escaped": episode.escaped,
+        "homed": episode.homed,
+        "actions": format_actions(episode.actions),
+        "environment_vector": [int(v) for v in chain_code(episode.actions)],
+    }
+
+
+def command_run(args: argparse.Namespace) -> int:
+    from aem_behavior.library import resolve_genome
+    from khepera_sim.environment import load_environment
+
+    environment = load_environment(args.env)
+    genome = resolve_genome(args.genome)
+    with _graph(args) as graph:
+        recorder = None
+        if args.record:
+            from aem_bringup.recording import BagRecorder
+
+            recorder = BagRecorder(graph.driver, args.record)
+        trace = _TraceCollector(graph.driver)
+        client = _client(graph)
+        if recorder is not None:
+            client.spin_until(recorder.matched, 30.0, "every recorded topic's publisher")
+        client.set_genome(genome)
+        episode = client.run_episode(args.env, args.seed, args.episode, args.s_max)
+        if recorder is not None:
+            # Let the episode's last messages reach the recorder before closing the bag.
+            client.spin_until(
+                lambda: recorder.counts.get("/action", 0) >= episode.length
+                and recorder.counts.get("/episode_result", 0) >= 1,
+                10.0,
+                "the recorder to receive the whole episode",
+            )
+            recorder.close()
+    summary = episode_summary(episode)
+    if args.record:
+        summary["bag"] = str(args.record)
+    if args.plot:
+        _plot_trace(environment, trace.poses(), args.plot, summary)
+        summary["plot"] = str(args.plot)
+    print(json.dumps(summary))
+    return 0
+
+
+class _TraceCollector:
+    """Collects the ground-truth poses the simulator publishes (for plots)."""
+
+    def __init__(self, node) -> None:
+        from nav_msgs.msg import Odometry
+
+        from aem_evolver.episode_client import RELIABLE
+
+        self._poses: list[tuple[float, float, float]] = []
+        node.create_subscription(Odometry, "ground_truth", self.callback, RELIABLE)
+
+    def callback(self, message) -> None:
+        import math
+
+        q = message.pose.pose.orientation
+        yaw = 2.0 * math.atan2(q.z, q.w)
+        self._poses.append((message.pose.pose.position.x, message.pose.pose.position.y, yaw))
+
+    def poses(self):
+        import numpy as np
+
+        return np.array(self._poses).reshape(-1, 3)
+
+
+def _plot_trace(environment, trace, path: Path, summary: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from khepera_sim.drawing import draw_environment, draw_trace
+
+    figure, axes = plt.subplots(figsize=(6, 6))
+    draw_environment(environment, ax=axes)
+    draw_trace(environment, trace, ax=axes)
+    outcome = "homed" if summary["homed"] else ("escaped" if summary["escaped"] else "stayed")
+    axes.set_title(f"{environment.name}: {summary['length']} actions, {outcome}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(figure)
+
+
+def command_train(args: argparse.Namespace) -> int:
+    from aem_behavior.library import resolve_genome
+
+    genome = resolve_genome(args.genome)
+    with _graph(args) as graph:
+        client = _client(graph)
+        client.set_genome(genome)
+        client.clear_cases()
+        for index, (name, label) in enumerate(_labelled(args.env)):
+            episode = client.run_episode(name, args.seed, 2 * index, args.s_max)
+            count = client.store_case(label, name)
+            print(f"stored {name} as {label!r}: {episode.length} actions, homed={episode.homed}")
+        client.save_cases(args.cases)
+    print(f"case base of {count} cases written to {args.cases}")
+    return 0
+
+
+def command_recognize(args: argparse.Namespace) -> int:
+    from aem_recognizer.case_base import CaseBase
+
+    cases = CaseBase.load(args.cases)
+    label_of = {case.environment: case.label for case in cases.cases}
+    rows: list[tuple[str, str, str]] = []  # (environment, true label, predicted label)
+    if args.bag:
+        from aem_bringup.recording import read_action_sequence, read_episode_environment
+
+        for bag in args.bag:
+            environment = read_episode_environment(bag)
+            match = cases.classify(read_action_sequence(bag))
+            rows.append((environment, label_of.get(environment, environment), match.label))
+    else:
+        from aem_behavior.library import resolve_genome
+
+        if not args.env:
+            raise SystemExit("aem recognize: give --env (live runs) or --bag")
+        genome = resolve_genome(args.genome)
+        with _graph(args) as graph:
+            client = _client(graph)
+            client.set_genome(genome)
+            client.load_cases(args.cases)
+            for index, (name, label) in enumerate(_labelled(args.env)):
+                client.run_episode(name, args.seed, 2 * index + 1, args.s_max)
+                predicted, _, _ = client.classify()
+                rows.append((name, label_of.get(name, label), predicted))
+    print(confusion_table(rows))
+    correct = sum(true == predicted for _, true, predicted in rows)
+    print(f"recognised {correct} of {len(rows)}")
+    return 0
+
+
+def confusion_table(rows: Sequence[tuple[str, str, str]]) -> str:
+    """A text confusion table: true class per row, predicted class per column."""
+    labels = sorted({row[1] for row in rows} | {row[2] for row in rows})
+    width = max([len(label) for label in labels] + [10])
+    lines = ["true \\ predicted".ljust(width + 2) + " ".join(f"{x:>{width}}" for x in labels)]
+    for true in labels:
+        counts = [sum(1 for r in rows if r[1] == true and r[2] == p) for p in labels]
+        if any(counts) or any(r[1] == true for r in rows):
+            lines.append(true.ljust(width + 2) + " ".join(f"{c:>{width}}" for c in counts))
+    return "\n".join(lines)
+
+
+def command_demo(args: argparse.Namespace) -> int:
+    """A short simulated run that prints what the robot sensed and writes its trace."""
+    from aem_behavior.episode import run_episode
+    from aem_behavior.library import builtin_genome
+    from aem_behavior.states import describe_state
+    from khepera_sim.environment import load_environment
+    from khepera_sim.simulator import KheperaSim
+
+    environment = load_environment("L")
+    sim = KheperaSim(environment)
+    result = run_episode(sim, builtin_genome("wall_following"), seed=0, episode=0)
+    sim.reset(seed=0, episode=0)
+    for step, action in enumerate(result.actions[:12]):
+        observation = sim.observation
+        ranges = " ".join(f"{1000 * r:5.1f}" for r in observation.ir_range)
+        print(f"step {step:3d}  IR mm [{ranges}]  {describe_state(result.states[step])} -> A{action}")
+        sim.step(int(action))
+    summary = {
+        "environment": environment.name, "length": result.length, "escaped": result.escaped,
+        "homed": result.homed,
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    _plot_trace(environment, result.trace, args.out / "trace.png", summary)
+    print(json.dumps(summary | {"plot": str(args.out / "trace.png")}))
+    return 0
+
+
+COMMANDS = {
+    "envs": command_envs,
+    "launch": command_launch,
+    "run": command_run,
+    "train": command_train,
+    "recognize": command_recognize,
+    "demo": command_demo,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from aem_behavior.genome import GenomeError
+    from aem_bringup.graph import GraphConfigError
+    from aem_evolver.episode_client import GraphError
+    from aem_recognizer.case_base import CaseBaseError
+    from khepera_sim.environment import EnvironmentFileError
+
+    try:
+        return COMMANDS[args.command](args)
+    except (
+        GenomeError, GraphConfigError, GraphError, CaseBaseError, EnvironmentFileError,
+        FileExistsError, OSError,
+    ) as error:
+        print(f"aem {args.command}: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

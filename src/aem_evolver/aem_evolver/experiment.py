@@ -1,0 +1,409 @@
+"""Experiment files: training sets, GA, episode and simulator settings of an AEM-GA experiment.
+
+An experiment is a YAML file (the shipped ones are ``aem_evolver/experiments/exp1.yaml`` ..
+``exp4.yaml``, SPEC section 9)::
+
+    name: exp4                      # shipped files: must equal the file stem
+    description: free text          # optional
+    sets:                           # set 1, 2, ... in the paper's order
+      - name: six                   # optional (default: the environments joined by '+')
+        environments: [empty, 1-lamp, L, L-1-lamp, invT, invT-1-lamp]
+        classes: [empty, empty, L, L, invT, invT]  # optional (default: one per environment)
+    ga: {population_size: 50, ...}  # optional: any GAParams field
+    episode: {s_max: 2000, home_radius: 0.1}     # optional; home_radius in metres
+    sim: {noise: true, ...}         # optional: any SimParams field (SI units)
+    trials: 20                      # optional
+    padding: zeros                  # optional: zeros or last (chain-code padding)
+    stop_on_success: false          # optional: end a trial at its first f > 2
+
+Environments are built-in names (``khepera_sim.environment.list_environments()``) or paths
+of environment files; a relative path is relative to the experiment file's folder. Every
+environment is loaded once when the experiment is, so a bad one fails early.
+Errors raise :class:`ExperimentFileError` naming the file, the field and what was expected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from collections.abc import Hashable
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from aem_evolver.ga import GAParams
+from aem_recognizer.chain_code import Padding
+from khepera_sim.environment import Environment, EnvironmentFileError, load_environment
+from khepera_sim.simulator import SimParams
+
+DEFAULT_TRIALS = 20
+DEFAULT_S_MAX = 2000
+DEFAULT_HOME_RADIUS = 0.1  # m
+GENOME_GENES = 72
+GENOME_ALLELES = 4
+
+_SUFFIXES = ('.yaml', '.yml')
+_TOP_KEYS = {'name': True, 'description': False, 'sets': True, 'ga': False, 'episode': False,
+             'sim': False, 'trials': False, 'padding': False, 'stop_on_success': False}
+_SET_KEYS = {'name': False, 'environments': True, 'classes': False}
+_EPISODE_KEYS = {'s_max': False, 'home_radius': False}
+_GA_FIELDS = {field.name: field.type for field in dataclasses.fields(GAParams)}
+_SIM_FIELDS = {field.name: field.type for field in dataclasses.fields(SimParams)}
+
+
+class ExperimentFileError(ValueError):
+    """An experiment file is unreadable or invalid; says which file, field and why."""
+
+    def __init__(self, file: str, field: str, problem: str) -> None:
+        self.file = file
+        self.field = field
+        self.problem = problem
+        where = f'{file}: {field}' if field else file
+        super().__init__(f'{where}: {problem}')
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.file, self.field, self.problem))
+
+
+@dataclass(frozen=True)
+class TrainingSet:
+    """One training set: environments (names or absolute paths) and their class labels."""
+
+    index: int  # 1-based, the paper's numbering
+    name: str
+    environments: tuple[str, ...]
+    classes: tuple[str, ...]
+
+    def load_environments(self, robot_radius: float = 0.025) -> list[Environment]:
+        """Load this set's environments (in order)."""
+        return [load_environment(spec, robot_radius=robot_radius) for spec in self.environments]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {'index': self.index, 'name': self.name,
+                'environments': list(self.environments), 'classes': list(self.classes)}
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A validated experiment file (see the module docstring for the format)."""
+
+    name: str
+    description: str
+    sets: tuple[TrainingSet, ...]
+    ga: GAParams
+    s_max: int = DEFAULT_S_MAX
+    home_radius: float = DEFAULT_HOME_RADIUS
+    sim: SimParams = dataclasses.field(default_factory=SimParams)
+    trials: int = DEFAULT_TRIALS
+    padding: Padding = Padding.ZEROS
+    stop_on_success: bool = False
+    source: str = ''
+
+    def training_set(self, index: int) -> TrainingSet:
+        """Set ``index``, counted from 1 as in the paper."""
+        if isinstance(index, bool) or not isinstance(index, int) or not (
+                1 <= index <= len(self.sets)):
+            raise ValueError(f'experiment {self.name!r} has sets 1..{len(self.sets)}, '
+                             f'got set {index!r}')
+        return self.sets[index - 1]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved experiment as plain JSON-able data."""
+        return {
+            'name': self.name, 'description': self.description, 'source': self.source,
+            'sets': [s.to_dict() for s in self.sets], 'ga': self.ga.to_dict(),
+            'episode': {'s_max': self.s_max, 'home_radius': self.home_radius},
+            'sim': dataclasses.asdict(self.sim), 'trials': self.trials,
+            'padding': self.padding.value, 'stop_on_success': self.stop_on_success,
+        }
+
+
+# ---------------------------------------------------------------------------- parsing
+
+
+def _describe(value: Any) -> str:
+    if value is None:
+        return 'null'
+    kinds = {bool: 'boolean', int: 'integer', float: 'number', str: 'string', list: 'list',
+             dict: 'mapping'}
+    text = repr(value)
+    if len(text) > 40:
+        text = text[:37] + '...'
+    return f'{kinds.get(type(value), type(value).__name__)} {text}'
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader that refuses duplicate mapping keys."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if isinstance(key, Hashable) and key in seen:
+                raise yaml.constructor.ConstructorError(
+                    'while constructing a mapping', node.start_mark,
+                    f'found duplicate key {key!r}', key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(
+        value)
+
+
+class _Parser:
+    """Checks one parsed document and builds an Experiment, failing with file and field."""
+
+    def __init__(self, file: str, base_dir: Path | None) -> None:
+        self.file = file
+        self.base_dir = base_dir
+
+    def fail(self, field: str, problem: str) -> ExperimentFileError:
+        return ExperimentFileError(self.file, field, problem)
+
+    def mapping(self, value: Any, field: str, keys: dict[str, Any],
+                required: tuple[str, ...] = ()) -> dict[str, Any]:
+        where = field or 'document'
+        allowed = ', '.join(keys)
+        if not isinstance(value, dict):
+            raise self.fail(where, f'expected a mapping with keys {allowed}, '
+                            f'got {_describe(value)}')
+        prefix = f'{field}.' if field else ''
+        for key in value:
+            if key not in keys:
+                raise self.fail(f'{prefix}{key}',
+                                f'unknown key; expected one of {allowed} in {where}')
+        for key in required:
+            if key not in value:
+                raise self.fail(f'{prefix}{key}', f'missing required key in {where}')
+        return value
+
+    def text(self, value: Any, field: str, allow_empty: bool = False) -> str:
+        if not isinstance(value, str) or (not allow_empty and not value.strip()):
+            kind = 'a string' if allow_empty else 'a non-empty string'
+            raise self.fail(field, f'expected {kind}, got {_describe(value)}')
+        return value
+
+    def integer(self, value: Any, field: str, low: int) -> int:
+        if not _is_int(value) or value < low:
+            raise self.fail(field, f'expected an integer >= {low}, got {_describe(value)}')
+        return int(value)
+
+    def number(self, value: Any, field: str) -> float:
+        if not _is_number(value):
+            raise self.fail(field, f'expected a number, got {_describe(value)}')
+        return float(value)
+
+    def boolean(self, value: Any, field: str) -> bool:
+        if not isinstance(value, bool):
+            raise self.fail(field, f'expected true or false, got {_describe(value)}')
+        return value
+
+    def build(self, doc: Any, expected_name: str | None) -> Experiment:
+        top = self.mapping(doc, '', _TOP_KEYS, tuple(k for k, req in _TOP_KEYS.items() if req))
+        name = self.text(top['name'], 'name')
+        if expected_name is not None and name != expected_name:
+            raise self.fail('name', f'a shipped experiment must be named after its file: '
+                            f'expected {expected_name!r}, got {name!r}')
+        description = self.text(top.get('description', ''), 'description', allow_empty=True)
+        sim = self.sim(top.get('sim', {}))
+        experiment = Experiment(
+            name=name, description=description.strip(),
+            sets=self.sets(top['sets'], sim.robot_radius), ga=self.ga(top.get('ga', {})),
+            sim=sim, trials=self.integer(top.get('trials', DEFAULT_TRIALS), 'trials', 1),
+            padding=self.padding(top.get('padding', Padding.ZEROS.value)),
+            stop_on_success=self.boolean(top.get('stop_on_success', False),
+                                         'stop_on_success'),
+            source=self.file, **self.episode(top.get('episode', {})),
+        )
+        return experiment
+
+    def padding(self, value: Any) -> Padding:
+        choices = [p.value for p in Padding]
+        if not isinstance(value, str) or value not in choices:
+            raise self.fail('padding', f'expected one of {", ".join(choices)}, '
+                            f'got {_describe(value)}')
+        return Padding(value)
+
+    def episode(self, value: Any) -> dict[str, Any]:
+        episode = self.mapping(value, 'episode', _EPISODE_KEYS)
+        s_max = self.integer(episode.get('s_max', DEFAULT_S_MAX), 'episode.s_max', 1)
+        home_radius = self.number(episode.get('home_radius', DEFAULT_HOME_RADIUS),
+                                  'episode.home_radius')
+        if home_radius <= 0:
+            raise self.fail('episode.home_radius',
+                            f'expected a number > 0 (metres), got {home_radius!r}')
+        return {'s_max': s_max, 'home_radius': home_radius}
+
+    def ga(self, value: Any) -> GAParams:
+        ga = self.mapping(value, 'ga', _GA_FIELDS)
+        values: dict[str, Any] = {}
+        for key, item in ga.items():
+            field = f'ga.{key}'
+            if key.endswith('_rate'):
+                values[key] = self.number(item, field)
+            elif not _is_int(item):
+                raise self.fail(field, f'expected an integer, got {_describe(item)}')
+            else:
+                values[key] = item
+        for key, fixed in (('n_genes', GENOME_GENES), ('n_alleles', GENOME_ALLELES)):
+            if values.get(key, fixed) != fixed:
+                raise self.fail(f'ga.{key}', f'AEM genomes have {GENOME_GENES} genes with '
+                                f'{GENOME_ALLELES} actions each: expected {fixed}, '
+                                f'got {values[key]!r}')
+        try:
+            return GAParams(**values)
+        except ValueError as error:
+            field = 'ga'
+            text = str(error)
+            if text.startswith('GAParams.'):
+                field = 'ga.' + text[len('GAParams.'):].split(' ', 1)[0]
+            raise self.fail(field, text) from None
+
+    def sim(self, value: Any) -> SimParams:
+        sim = self.mapping(value, 'sim', _SIM_FIELDS)
+        values: dict[str, Any] = {}
+        for key, item in sim.items():
+            field = f'sim.{key}'
+            values[key] = self.boolean(item, field) if key == 'noise' else self.number(
+                item, field)
+        try:
+            return SimParams(**values)
+        except ValueError as error:
+            text = str(error)
+            field = 'sim'
+            if text.startswith('SimParams.'):
+                field = 'sim.' + text[len('SimParams.'):].split(':', 1)[0]
+            raise self.fail(field, text) from None
+
+    def sets(self, value: Any, robot_radius: float) -> tuple[TrainingSet, ...]:
+        if not isinstance(value, list) or not value:
+            raise self.fail('sets', f'expected a non-empty list of training sets, '
+                            f'got {_describe(value)}')
+        return tuple(self.training_set(item, i, robot_radius) for i, item in enumerate(value))
+
+    def environment(self, value: Any, field: str, robot_radius: float) -> tuple[str, str]:
+        """Return (spec, environment name): a built-in name or an absolute path."""
+        spec = self.text(value, field)
+        is_path = '/' in spec or os.sep in spec or spec.lower().endswith(_SUFFIXES + ('.json',))
+        if is_path:
+            path = Path(spec).expanduser()
+            if not path.is_absolute() and self.base_dir is not None:
+                path = self.base_dir / path
+            spec = str(path.resolve())
+        try:
+            env = load_environment(spec, robot_radius=robot_radius)
+        except EnvironmentFileError as error:
+            if not is_path and error.field == '':
+                problem = f'unknown environment {value!r}: {error.problem}'
+            else:
+                problem = f'environment {value!r} is invalid: {error}'
+            raise self.fail(field, problem) from None
+        return spec, env.name
+
+    def training_set(self, value: Any, i: int, robot_radius: float) -> TrainingSet:
+        field = f'sets[{i}]'
+        item = self.mapping(value, field, _SET_KEYS, ('environments',))
+        envs = item['environments']
+        if not isinstance(envs, list) or not envs:
+            raise self.fail(f'{field}.environments', f'expected a non-empty list of '
+                            f'environment names or paths, got {_describe(envs)}')
+        loaded = [self.environment(env, f'{field}.environments[{j}]', robot_radius)
+                  for j, env in enumerate(envs)]
+        specs = tuple(spec for spec, _ in loaded)
+        names = tuple(name for _, name in loaded)
+        for j, spec in enumerate(specs):
+            if spec in specs[:j]:
+                raise self.fail(f'{field}.environments[{j}]', f'environment {envs[j]!r} is '
+                                f'listed twice in set {i + 1}; expected distinct environments')
+        labels = names
+        if 'classes' in item:
+            classes = item['classes']
+            if not isinstance(classes, list):
+                raise self.fail(f'{field}.classes', f'expected a list of class labels, one per '
+                                f'environment, got {_describe(classes)}')
+            if len(classes) != len(specs):
+                raise self.fail(f'{field}.classes', f'expected one class per environment '
+                                f'({len(specs)} in set {i + 1}), got {len(classes)}')
+            labels = tuple(self.text(c, f'{field}.classes[{j}]') for j, c in enumerate(classes))
+        name = self.text(item.get('name', '+'.join(names)), f'{field}.name')
+        return TrainingSet(index=i + 1, name=name, environments=specs, classes=labels)
+
+
+# ---------------------------------------------------------------------------- loading
+
+
+def _builtin_dir() -> Path:
+    """Folder of the shipped experiment files."""
+    return Path(str(resources.files('aem_evolver').joinpath('experiments')))
+
+
+def list_experiments() -> list[str]:
+    """Sorted names of the shipped experiments."""
+    folder = _builtin_dir()
+    if not folder.is_dir():
+        return []
+    return sorted(p.stem for p in folder.iterdir() if p.suffix == '.yaml' and p.is_file())
+
+
+def parse_experiment(text: str, source: str = '<string>', base_dir: str | Path | None = None,
+                     expected_name: str | None = None) -> Experiment:
+    """Parse and validate the YAML text of an experiment file (see :func:`load_experiment`).
+
+    Relative environment paths are taken relative to ``base_dir`` (default: the current
+    directory).
+    """
+    try:
+        doc = yaml.load(text, Loader=_StrictLoader)
+    except yaml.YAMLError as error:
+        mark = getattr(error, 'problem_mark', None)
+        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        problem = getattr(error, 'problem', None) or str(error)
+        raise ExperimentFileError(source, '', f'invalid YAML{where}: {problem}') from None
+    base = Path(base_dir) if base_dir is not None else None
+    return _Parser(source, base).build(doc, expected_name)
+
+
+def load_experiment(name_or_path: str | os.PathLike[str]) -> Experiment:
+    """Load a shipped experiment by name (``list_experiments()``) or any experiment file.
+
+    An argument is a path if it is a ``PathLike``, contains a path separator or ends in
+    ``.yaml``/``.yml``; otherwise it is a shipped name.
+    """
+    builtin = _builtin_dir()
+    text_arg = os.fspath(name_or_path)
+    if isinstance(name_or_path, os.PathLike) or '/' in text_arg or os.sep in text_arg or (
+            text_arg.lower().endswith(_SUFFIXES)):
+        path = Path(text_arg).expanduser()
+        expected = path.stem if _same_file_dir(path.parent, builtin) else None
+    else:
+        available = list_experiments()
+        if text_arg not in available:
+            raise ExperimentFileError(text_arg, '', f'unknown experiment; shipped: '
+                                      f'{", ".join(available)} (to load a file, pass a path '
+                                      'such as ./my-experiment.yaml)')
+        path = builtin / f'{text_arg}.yaml'
+        expected = text_arg
+    try:
+        text = path.read_text(encoding='utf-8')
+    except (OSError, UnicodeDecodeError) as error:
+        reason = error.strerror if isinstance(error, OSError) and error.strerror else str(error)
+        raise ExperimentFileError(str(path), '', f'cannot read the file: {reason}') from None
+    return parse_experiment(text, str(path), base_dir=path.resolve().parent,
+                            expected_name=expected)
+
+
+def _same_file_dir(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve()
+    except OSError:
+        return False
