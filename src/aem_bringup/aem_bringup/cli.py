@@ -333,18 +333,12 @@ COMMANDS = {
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from aem_behavior.genome import GenomeError
-    from aem_bringup.graph import GraphConfigError
     from aem_evolver.episode_client import GraphError
-    from aem_recognizer.case_base import CaseBaseError
-    from khepera_sim.environment import EnvironmentFileError
 
     try:
         return COMMANDS[args.command](args)
-    except (
-        GenomeError, GraphConfigError, GraphError, CaseBaseError, EnvironmentFileError,
-        FileExistsError, OSError,
-    ) as error:
+    except (ValueError, GraphError, OSError) as error:
+        # Bad input (files, names, parameters) and a graph that does not answer.
         print(f"aem {args.command}: error: {error}", file=sys.stderr)
         return 2
 

@@ -207,6 +207,10 @@ class BagRecorder:
         for _, _, type_name, _ in resolved:
             register_message_type(typestore, type_name)
 
+        if self._path.suffix == '.bag':
+            raise ValueError(
+                f'bag path {str(self._path)!r}: a rosbag2 bag is a directory, and readers such '
+                "as rosbags take a '.bag' name for a ROS 1 bag file; choose a name without it")
         if os.path.lexists(self._path):
             raise BagExistsError(
                 f'bag path {str(self._path)!r} already exists; refusing to overwrite it '
