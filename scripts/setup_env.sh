@@ -16,6 +16,7 @@ aem_setup_env() {
   python="${AEM_PYTHON:-python3}"
 
   _aem_say() { printf 'aem setup: %s\n' "$*" >&2; }
+  local _aem_pip_noise='is ignored: it is neither a file nor a directory.'
 
   # Hash of the given files' paths and contents (missing files count as absent).
   _aem_hash() {
@@ -38,8 +39,16 @@ aem_setup_env() {
     fi
     rm -f "$stamp"
     _aem_say "installing $name ..."
-    local start=$SECONDS
-    "$@" || { _aem_say "installing $name failed"; return 1; }
+    local start=$SECONDS rc
+    # All set-up output goes to stderr, so `./aem ... >file` gets only the command's output.
+    # One harmless pip warning is dropped: a pip configuration with extra file:// indexes that
+    # hold only some projects prints it once per project looked up.
+    "$@" 2>&1 | { grep -v --line-buffered -F "$_aem_pip_noise" >&2 || true; }
+    rc=${PIPESTATUS[0]}
+    if [ "$rc" -ne 0 ]; then
+      _aem_say "installing $name failed (exit code $rc)"
+      return 1
+    fi
     printf '%s\n' "$hash" >"$stamp"
     _aem_say "installed $name in $((SECONDS - start)) s"
   }

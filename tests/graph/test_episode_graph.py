@@ -1,4 +1,4 @@
-"""Simulator + behaviour (+ driver) in one process: one episode through the real graph."""
+"""Simulator + behaviour + recogniser + driver in one process: episodes through the graph."""
 
 import numpy as np
 import pytest
@@ -10,6 +10,7 @@ from aem_behavior.aem_behavior_node import BehaviorNode
 from aem_behavior.episode import run_episode
 from aem_behavior.library import builtin_genome
 from aem_evolver.episode_client import EpisodeClient, GraphError
+from aem_recognizer.aem_recognizer_node import RecognizerNode
 from khepera_sim.environment import load_environment
 from khepera_sim.khepera_sim_node import KheperaSimNode
 from khepera_sim.simulator import KheperaSim
@@ -20,13 +21,16 @@ def graph(ros_context):
     executor = SingleThreadedExecutor(context=ros_context)
     sim = KheperaSimNode(context=ros_context)
     behavior = BehaviorNode(context=ros_context)
+    recognizer = RecognizerNode(context=ros_context)
     driver = Node("test_driver", context=ros_context)
-    for node in (sim, behavior, driver):
+    nodes = (sim, behavior, recognizer, driver)
+    for node in nodes:
         executor.add_node(node)
     client = EpisodeClient(driver, executor, stall_timeout=5.0)
-    client.wait_for_graph(recognizer=False)
+    client.wait_for_graph()
+    client.recognizer = recognizer
     yield sim, behavior, client
-    for node in (sim, behavior, driver):
+    for node in nodes:
         executor.remove_node(node)
         node.destroy_node()
     executor.shutdown()
@@ -40,6 +44,29 @@ def test_graph_episode_equals_the_pure_core(graph):
     assert reference.homed and result.homed and result.escaped
     assert result.actions == tuple(int(a) for a in reference.actions)
     assert result.states == tuple(int(s) for s in reference.states)
+    # The recogniser collected the same sequence from the action topic.
+    recognizer = client.recognizer
+    client.spin_until(
+        lambda: recognizer.last_sequence is not None
+        and recognizer.collected_symbols == result.actions,
+        5.0,
+        "the recogniser to close the episode",
+    )
+    assert recognizer.last_sequence == result.actions
+
+
+def test_train_and_classify_through_the_recogniser(graph, tmp_path):
+    _, _, client = graph
+    client.clear_cases()
+    for index, name in enumerate(("small-empty", "L")):
+        client.run_episode(name, seed=2, episode=2 * index, s_max=800)
+        assert client.store_case(name, name) == index + 1
+    client.save_cases(tmp_path / "cases.json")
+    client.clear_cases()
+    client.load_cases(tmp_path / "cases.json")
+    client.run_episode("L", seed=2, episode=3, s_max=800)
+    label, environment, distance = client.classify()
+    assert (label, environment) == ("L", "L") and distance >= 0
 
 
 def test_same_episode_twice_gives_the_same_sequence(graph):
