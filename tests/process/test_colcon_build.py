@@ -187,3 +187,54 @@ def test_installed_interfaces_in_ament_index():
         assert (share / 'msg' / f'{name}.msg').is_file()
     for name in EXPECTED_SRVS:
         assert (share / 'srv' / f'{name}.srv').is_file()
+
+
+@pytest.mark.graph
+def test_installed_interfaces_round_trip(ros_context):
+    """ActionStep goes through a topic and ResetEpisode through a service, in one process."""
+    import time
+
+    import rclpy
+    from aem_interfaces.msg import ActionStep
+    from aem_interfaces.srv import ResetEpisode
+    from rclpy.executors import SingleThreadedExecutor
+
+    def reset_callback(request, response):
+        response.success = True
+        response.message = f'{request.environment}:{request.seed}:{request.episode}'
+        response.stamp.sec = 7
+        return response
+
+    node = rclpy.create_node('interfaces_round_trip', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    try:
+        received = []
+        node.create_subscription(ActionStep, 'action', received.append, 10)
+        publisher = node.create_publisher(ActionStep, 'action', 10)
+        node.create_service(ResetEpisode, 'reset_episode', reset_callback)
+        client = node.create_client(ResetEpisode, 'reset_episode')
+
+        deadline = time.monotonic() + 10.0
+
+        def spin_until(done):
+            while not done():
+                assert time.monotonic() < deadline, 'timed out waiting on the graph'
+                executor.spin_once(timeout_sec=0.05)
+
+        spin_until(lambda: publisher.get_subscription_count() > 0 and client.service_is_ready())
+        publisher.publish(ActionStep(episode=3, step=1999, state=71, action=4))
+        spin_until(lambda: received)
+        assert (received[0].episode, received[0].step, received[0].state,
+                received[0].action) == (3, 1999, 71, 4)
+
+        future = client.call_async(
+            ResetEpisode.Request(environment='L', seed=2**64 - 1, episode=5))
+        spin_until(future.done)
+        response = future.result()
+        assert response.success
+        assert response.message == f'L:{2**64 - 1}:5'
+        assert response.stamp.sec == 7
+    finally:
+        executor.shutdown()
+        node.destroy_node()

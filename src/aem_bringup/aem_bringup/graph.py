@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-import os
 import signal
 import subprocess
 import sys
@@ -15,6 +14,8 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+
+from khepera_sim.ros_environment import prepare_ros_environment
 
 EXECUTORS = ("single", "events", "multi")
 
@@ -51,7 +52,7 @@ def config_path(package: str) -> Path:
         share = Path(get_package_share_directory(package)) / "config" / f"{package}.yaml"
         if share.is_file():
             return share
-    except (ImportError, LookupError, ValueError, KeyError, PackageNotFoundError):
+    except (ImportError, LookupError, OSError, PackageNotFoundError):
         pass
     spec = importlib.util.find_spec(package)
     if spec is None or spec.origin is None:
@@ -135,7 +136,7 @@ class Graph:
         return merged
 
     def __enter__(self) -> Graph:
-        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        prepare_ros_environment()
         import rclpy
         from rclpy.node import Node
 
