@@ -29,11 +29,13 @@ aem_setup_env() {
     done | sha256sum | cut -d' ' -f1
   }
 
-  # Run one install step unless its stamp holds the hash of its inputs.
+  # Run one install step unless its stamp holds the hash of its inputs and its command.
   # Usage: _aem_step NAME HASH COMMAND...
   _aem_step() {
-    local name="$1" hash="$2" stamp="$venv/.aem-stamp-$1"
-    shift 2
+    local name="$1" stamp="$venv/.aem-stamp-$1" hash
+    shift
+    hash="$(printf '%s\n' "$@" | sha256sum | cut -d' ' -f1)"
+    shift
     if [ -z "${AEM_FORCE_SETUP:-}" ] && [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$hash" ]; then
       return 0
     fi
@@ -122,14 +124,16 @@ _aem_setup_locked() {
   _aem_step requirements \
     "$(_aem_hash "$root/requirements.txt" "$root/requirements-dev.txt")" \
     "${pip[@]}" -r "$root/requirements.txt" -r "$root/requirements-dev.txt" || return 1
-  # 2. The interfaces: a CMake build (about 30 s), in pip's isolated build environment.
+  # 2. The interfaces: a CMake build (about a minute), in pip's isolated build environment.
   _aem_step interfaces "$(_aem_hash "${if_files[@]}")" \
     "${pip[@]}" "$ifd" || return 1
   # 3. The ament_python packages, editable: code edits need no reinstall. They build with the
   #    venv's setuptools (pinned in requirements-dev.txt), so no build environment is made.
+  #    --use-pep517: an editable wheel, so console scripts land in .venv/bin with every pip
+  #    (an older pip's `setup.py develop` would put them in .venv/lib/<pkg>, per setup.cfg).
   if [ "${#py_pkgs[@]}" -gt 0 ]; then
     _aem_step packages "$(_aem_hash "${py_files[@]}")" \
-      "${pip[@]}" --no-build-isolation --no-deps "${py_pkgs[@]}" || return 1
+      "${pip[@]}" --no-build-isolation --use-pep517 --no-deps "${py_pkgs[@]}" || return 1
   fi
 }
 

@@ -13,6 +13,7 @@ from functools import cache
 import numba
 import numpy as np
 import pytest
+
 from aem_behavior.episode import run_episode
 from aem_evolver import kernel
 from aem_evolver.batch import BatchResult, PackedEnvironments, run_episodes
@@ -236,7 +237,9 @@ def test_fast_evaluator_is_deterministic_and_thread_independent() -> None:
     first = evaluator()(population(), 7)
     assert len(first) == len(population())
     assert evaluator()(population(), 7) == first
+    before = numba.get_num_threads()
     assert evaluator(threads=1)(population(), 7) == first
+    assert numba.get_num_threads() == before  # the evaluator restores the thread count
     assert evaluator(threads=MAX_THREADS)(population(), 7) == first
     # Other noise (generation or seed) gives other evaluations.
     assert evaluator()(population(), 8) != first

@@ -154,3 +154,13 @@ def test_argument_checks() -> None:
         fitness([left(5)], [left(3)], ['a'], s_max=4)
     with pytest.raises(TypeError, match='EpisodeOutcome'):
         fitness([left(5)], [(1, 2)], ['a'])
+
+
+def test_predictions_from_a_recogniser_replace_the_local_1nn() -> None:
+    train = [left(400), right(600)]
+    test = [left(500), right(1000)]
+    assert fitness(train, test, ['a', 'b'], predicted=['a', 'b']).h == 1.0
+    wrong = fitness(train, test, ['a', 'b'], predicted=['b', 'b'])
+    assert (wrong.h, wrong.k) == (0.5, 0.0)
+    with pytest.raises(ValueError, match='predicted has 1 labels, expected 2'):
+        fitness(train, test, ['a', 'b'], predicted=['a'])

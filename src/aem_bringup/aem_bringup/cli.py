@@ -63,9 +63,37 @@ def build_parser() -> argparse.ArgumentParser:
         "--bag", type=Path, nargs="+", help="recognise recorded bags offline instead of live runs"
     )
 
-    demo = commands.add_parser("demo", help="the main job (see README)")
-    demo.add_argument("--out", type=Path, default=Path("out/demo"))
+    evolve = commands.add_parser("evolve", help="evolve behaviours for an experiment")
+    _evolve_arguments(evolve, default_out=None)
+
+    sense = commands.add_parser("sense", help="a short run printing what the robot sensed")
+    sense.add_argument("--out", type=Path, default=Path("out/sense"))
+
+    demo = commands.add_parser(
+        "demo", help="the main job: Exp-3, 20 trials on the kernel, best replayed in the graph"
+    )
+    _evolve_arguments(demo, default_out=Path("out/demo"), default_trials=20)
     return parser
+
+
+def _evolve_arguments(
+    parser: argparse.ArgumentParser, default_out: Path | None, default_trials: int = 0
+) -> None:
+    parser.add_argument("--experiment", default="exp3", help="experiment name or file")
+    parser.add_argument("--set", type=int, default=1, help="training set, from 1")
+    parser.add_argument("--trials", type=int, default=default_trials, help="0: experiment's")
+    parser.add_argument("--generations", type=int, default=0, help="0: experiment's")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=1, help="trials run in parallel")
+    parser.add_argument("--evaluator", default="fast", choices=("fast", "graph"))
+    parser.add_argument(
+        "--replay", default="run", choices=("run", "generation", "none"),
+        help="replay the best of the run / of every generation through the graph",
+    )
+    parser.add_argument("--out", type=Path, default=default_out, help="output directory")
+    parser.add_argument("--resume", type=Path, help="continue the killed run in this directory")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _graph_arguments(parser)
 
 
 def _episode_set_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:
@@ -294,7 +322,47 @@ def confusion_table(rows: Sequence[tuple[str, str, str]]) -> str:
     return "\n".join(lines)
 
 
-def command_demo(args: argparse.Namespace) -> int:
+def command_evolve(args: argparse.Namespace) -> int:
+    from aem_evolver.aem_evolver_node import EvolverNode, graph_settings
+    from aem_evolver.experiment import load_experiment
+
+    experiment = load_experiment(args.experiment)
+    out = args.out or args.resume or Path("out") / f"{experiment.name}-set{args.set}"
+    parameters = {
+        "experiment": args.experiment, "set": args.set, "trials": args.trials,
+        "generations": args.generations, "seed": args.seed, "workers": args.workers,
+        "evaluator": args.evaluator, "replay": args.replay, "out": str(out),
+        "resume": str(args.resume or ""), "progress": not args.no_progress,
+    }
+    needs_graph = args.evaluator == "graph" or args.replay != "none"
+    sim, behavior, recognizer = graph_settings(experiment)
+    settings = [f"khepera_sim_node.{k}={json.dumps(v)}" for k, v in sim.items()]
+    settings += [f"aem_behavior_node.{k}={json.dumps(v)}" for k, v in behavior.items()]
+    settings += [f"aem_recognizer_node.{k}={json.dumps(v)}" for k, v in recognizer.items()]
+    args.param = settings + args.param
+    with _graph(args, nodes=None if needs_graph else ()) as graph:
+        from rclpy.parameter import Parameter
+
+        evolver = EvolverNode(
+            context=graph.context,
+            parameter_overrides=[Parameter(k, value=v) for k, v in parameters.items()],
+        )
+        graph.executor.add_node(evolver)
+        try:
+            run = evolver.run(graph.executor)
+        finally:
+            graph.executor.remove_node(evolver)
+            evolver.destroy_node()
+    print((run.out_dir / "summary.md").read_text(encoding="utf-8"))
+    if evolver.reports:
+        verdict = all(report.reproduced for report in evolver.reports)
+        print(f"graph replay reproduced the fast evaluator: {verdict} "
+              f"({len(evolver.reports)} individual(s); {run.out_dir / 'replay.json'})")
+    print(f"results in {run.out_dir}")
+    return 0
+
+
+def command_sense(args: argparse.Namespace) -> int:
     """A short simulated run that prints what the robot sensed and writes its trace."""
     from aem_behavior.episode import run_episode
     from aem_behavior.library import builtin_genome
@@ -327,7 +395,9 @@ COMMANDS = {
     "run": command_run,
     "train": command_train,
     "recognize": command_recognize,
-    "demo": command_demo,
+    "evolve": command_evolve,
+    "demo": command_evolve,
+    "sense": command_sense,
 }
 
 

@@ -25,6 +25,23 @@ RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 ACTION_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
+def parameter_value(value: object) -> ParameterValue:
+    """A ParameterValue message for a bool, int, float, str or list of ints."""
+    if isinstance(value, bool):
+        return ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
+    if isinstance(value, int):
+        return ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
+    if isinstance(value, float):
+        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    if isinstance(value, str):
+        return ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+    if isinstance(value, (list, tuple)) and all(isinstance(v, int) for v in value):
+        return ParameterValue(
+            type=ParameterType.PARAMETER_INTEGER_ARRAY, integer_array_value=list(value)
+        )
+    raise TypeError(f"unsupported parameter value {value!r}")
+
+
 class GraphError(RuntimeError):
     """A node of the graph did not answer, refused a request, or stalled."""
 
@@ -78,9 +95,11 @@ class EpisodeClient:
         self._clear = node.create_client(Trigger, "clear_cases")
         self._save = node.create_client(CaseBaseFile, "save_cases")
         self._load = node.create_client(CaseBaseFile, "load_cases")
-        self._set_genome = node.create_client(
-            SetParameters, f"/{self.names.behavior}/set_parameters"
-        )
+        self._parameter_clients = {
+            self.names.behavior: node.create_client(
+                SetParameters, f"/{self.names.behavior}/set_parameters"
+            )
+        }
         self._results: list[EpisodeResult] = []
         self._steps: list[ActionStep] = []
         self._last_progress = time.monotonic()
@@ -106,21 +125,25 @@ class EpisodeClient:
     def wait_for_graph(self, recognizer: bool = True, timeout: float | None = None) -> None:
         """Wait until every service answers and the topics between nodes are matched."""
         timeout = self.service_timeout if timeout is None else timeout
-        clients = [self._reset, self._start, self._set_genome]
+        clients = [self._reset, self._start, self._parameter_clients[self.names.behavior]]
         if recognizer:
             clients += [self._store, self._classify, self._clear]
         for client in clients:
             self.spin_until(client.service_is_ready, timeout, f"service {client.srv_name}")
         self.spin_until(
-            lambda: self._result_sub.get_publisher_count() > 0
-            and self._action_sub.get_publisher_count() > 0,
+            lambda: (
+                self._result_sub.get_publisher_count() > 0
+                and self._action_sub.get_publisher_count() > 0
+            ),
             timeout,
             "the behaviour's action and episode_result topics",
         )
         for topic in ("cmd_vel", "ps0", "ls7", "odom"):
             self.spin_until(
-                lambda topic=topic: self.node.count_publishers(topic) > 0
-                and self.node.count_subscribers(topic) > 0,
+                lambda topic=topic: (
+                    self.node.count_publishers(topic) > 0
+                    and self.node.count_subscribers(topic) > 0
+                ),
                 timeout,
                 f"topic {topic} to have a publisher and a subscriber",
             )
@@ -133,15 +156,32 @@ class EpisodeClient:
         self.spin_until(future.done, self.service_timeout, f"the answer of {what}")
         return future.result()
 
+    def set_parameters(self, node: str, values: dict[str, object]) -> None:
+        """Set parameters of another node over its set_parameters service (one request)."""
+        client = self._parameter_clients.get(node)
+        if client is None:
+            client = self.node.create_client(SetParameters, f"/{node}/set_parameters")
+            self._parameter_clients[node] = client
+        request = SetParameters.Request(
+            parameters=[ParameterMsg(name=k, value=parameter_value(v)) for k, v in values.items()]
+        )
+        for name, result in zip(
+            values, self.call(client, request, f"{node} set_parameters").results
+        ):
+            if not result.successful:
+                raise GraphError(f"{node} refused {name}: {result.reason}")
+
     def set_genome(self, genome: Sequence[int]) -> None:
         """Set the behaviour node's genome parameter (validated by the node)."""
-        value = ParameterValue(
-            type=ParameterType.PARAMETER_INTEGER_ARRAY, integer_array_value=[int(g) for g in genome]
-        )
-        request = SetParameters.Request(parameters=[ParameterMsg(name="genome", value=value)])
-        result = self.call(self._set_genome, request, "set_parameters(genome)").results[0]
-        if not result.successful:
-            raise GraphError(f"the behaviour refused the genome: {result.reason}")
+        self.set_parameters(self.names.behavior, {"genome": [int(g) for g in genome]})
+
+    def configure(
+        self, sim: dict[str, object], behavior: dict[str, object], recognizer: dict[str, object]
+    ) -> None:
+        """Make the nodes' settings those of an experiment (they apply from the next reset)."""
+        self.set_parameters(self.names.sim, sim)
+        self.set_parameters(self.names.behavior, behavior)
+        self.set_parameters(self.names.recognizer, recognizer)
 
     def run_episode(
         self, environment: str, seed: int, episode: int, s_max: int = 0
@@ -159,7 +199,10 @@ class EpisodeClient:
         start = self.call(
             self._start,
             StartEpisode.Request(
-                start_stamp=reset.stamp, s_max=s_max, environment=environment, seed=seed,
+                start_stamp=reset.stamp,
+                s_max=s_max,
+                environment=environment,
+                seed=seed,
                 episode=episode,
             ),
             "start_episode",

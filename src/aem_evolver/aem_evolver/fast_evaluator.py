@@ -80,7 +80,8 @@ class FastEvaluator:
     """Whole-generation ``evaluate(population, generation) -> list[Fitness]`` on the kernel.
 
     ``environments[j]`` has class ``labels[j]``; ``seed`` is the trial seed (the noise stream's
-    seed). ``threads`` sets the kernel's thread count for each call (None: leave numba's).
+    seed). ``threads`` is the kernel's thread count during each call (None: numba's current
+    setting); the results are the same for any count.
     """
 
     def __init__(
@@ -143,13 +144,17 @@ class FastEvaluator:
                     genome_of.append(row)
                     env_of.append(env)
                     episodes.append(episode_index(generation, individual, env, phase))
+        previous = numba.get_num_threads()
         if self.threads is not None:
             kernel.set_threads(self.threads)
-        return run_episodes(
-            genomes, self._packed, genome_of, env_of, [self.seed] * len(episodes), episodes,
-            params=self.sim_params, s_max=self.s_max, home_radius=self.home_radius,
-            record_trace=record_trace,
-        )
+        try:
+            return run_episodes(
+                genomes, self._packed, genome_of, env_of, [self.seed] * len(episodes),
+                episodes, params=self.sim_params, s_max=self.s_max,
+                home_radius=self.home_radius, record_trace=record_trace,
+            )
+        finally:
+            kernel.set_threads(previous)
 
     def _fitness(self, result: BatchResult, row: int) -> Fitness:
         first = row * self.episodes_per_individual

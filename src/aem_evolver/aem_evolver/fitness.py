@@ -74,6 +74,7 @@ def fitness(
     labels: Sequence[str],
     s_max: int = S_MAX,
     padding: PaddingLike = 'zeros',
+    predicted: Sequence[str] | None = None,
 ) -> Fitness:
     """Score one evaluation: ``train[i]`` and ``test[i]`` ran in environment i of class labels[i].
 
@@ -82,6 +83,9 @@ def fitness(
       test run's class, if g == 1, else 0;
     - k = mean over test runs of (1 - S_i / s_max), if h == 1, else 0;
     - f = g + h + k; mean_length = mean length over all episodes.
+
+    ``predicted[i]``, when given, is the class a recogniser (e.g. the ROS node) gave test run
+    i; it replaces the 1-NN computed here.
     """
     n = len(labels)
     if n == 0:
@@ -107,10 +111,14 @@ def fitness(
     h = 0.0
     k = 0.0
     if points == 2 * len(episodes):
-        cases = [chain_code(e.actions) for e in train]
-        queries = [chain_code(e.actions) for e in test]
-        indices, _ = nearest_many(cases, queries, mode)
-        correct = sum(labels[int(j)] == labels[i] for i, j in enumerate(indices))
+        if predicted is None:
+            cases = [chain_code(e.actions) for e in train]
+            queries = [chain_code(e.actions) for e in test]
+            indices, _ = nearest_many(cases, queries, mode)
+            predicted = [labels[int(j)] for j in indices]
+        elif len(predicted) != n:
+            raise ValueError(f'predicted has {len(predicted)} labels, expected {n}')
+        correct = sum(predicted[i] == labels[i] for i in range(n))
         h = correct / n
         if correct == n:
             k = float(np.mean([1.0 - e.length / s_max for e in test]))

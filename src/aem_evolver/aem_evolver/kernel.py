@@ -143,7 +143,7 @@ def _sweep(x, y, ux, uy, length, radius, segments, near, near_count):
         )
         if t < best:
             best, best_nx, best_ny = t, nx, ny
-    if best > length:
+    if best >= length:  # as pymunk: a move that ends exactly touching is not a hit
         return length, False, 0.0, 0.0
     return min(length, max(0.0, best - CONTACT_SKIN)), True, best_nx, best_ny
 

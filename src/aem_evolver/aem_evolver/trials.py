@@ -262,9 +262,11 @@ def _run_trial(job: _TrialJob, report: Callable[[int], None] | None = None) -> T
 def _init_worker(progress: Any, threads: int) -> None:
     global _PROGRESS_QUEUE
     _PROGRESS_QUEUE = progress
+    import numba
+
     from aem_evolver import kernel
 
-    kernel.set_threads(threads)
+    kernel.set_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
 
 
 def _worker_run(job: _TrialJob) -> TrialSummary:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import fields
 
 import rclpy
 from aem_interfaces.srv import ResetEpisode
@@ -106,7 +107,6 @@ class KheperaSimNode(Node):
             0,
             ParameterDescriptor(description="episode index of the noise stream (>= 0)"),
         )
-        self.declare_parameter("noise", True)
         self.declare_parameter(
             "mode",
             "lockstep",
@@ -128,14 +128,9 @@ class KheperaSimNode(Node):
                 description="realtime mode: simulated seconds per wall-clock second"
             ),
         )
-        self.declare_parameter(
-            "control_period",
-            0.1,
-            ParameterDescriptor(
-                description="seconds of simulated time one lock-step command lasts"
-            ),
-        )
-        self.declare_parameter("robot_radius", 0.025)
+        # Every SimParams field (robot, noise) is a parameter, validated by SimParams itself.
+        for field in fields(SimParams):
+            self.declare_parameter(field.name, field.default)
         self.declare_parameter(
             "home_radius",
             0.1,
@@ -174,15 +169,19 @@ class KheperaSimNode(Node):
             f"simulating '{environment.name}' in {self.get_parameter('mode').value} mode"
         )
 
-    def _sim_params(self) -> SimParams:
-        return SimParams(
-            robot_radius=self.get_parameter("robot_radius").value,
-            control_period=self.get_parameter("control_period").value,
-            noise=self.get_parameter("noise").value,
-        )
+    def _sim_params(self, changes: dict | None = None) -> SimParams:
+        values = {field.name: self.get_parameter(field.name).value for field in fields(SimParams)}
+        return SimParams(**(values | (changes or {})))
 
     def parameters_callback(self, parameters) -> SetParametersResult:
         """Validate every change; environment, noise and sizes apply at the next reset."""
+        sim_names = {field.name for field in fields(SimParams)}
+        sim_changes = {p.name: p.value for p in parameters if p.name in sim_names}
+        if sim_changes:
+            try:
+                self._sim_params(sim_changes)
+            except (TypeError, ValueError) as error:
+                return SetParametersResult(successful=False, reason=str(error))
         for parameter in parameters:
             name, value = parameter.name, parameter.value
             if name == "environment":
@@ -206,13 +205,7 @@ class KheperaSimNode(Node):
                 return SetParametersResult(
                     successful=False, reason="mode can only be set at start-up"
                 )
-            elif name in (
-                "rate",
-                "real_time_factor",
-                "control_period",
-                "robot_radius",
-                "home_radius",
-            ):
+            elif name in ("rate", "real_time_factor", "home_radius"):
                 if (
                     isinstance(value, bool)
                     or not isinstance(value, (int, float))
@@ -221,10 +214,6 @@ class KheperaSimNode(Node):
                     return SetParametersResult(
                         successful=False, reason=f"{name}: expected a number > 0, got {value!r}"
                     )
-            elif name == "noise" and not isinstance(value, bool):
-                return SetParametersResult(
-                    successful=False, reason=f"noise: expected a bool, got {value!r}"
-                )
         return SetParametersResult(successful=True)
 
     def reset_episode_callback(self, request, response):

@@ -1,0 +1,183 @@
+"""ROS 2 shell of the evolver: runs the GA, evaluating on the kernel or through the graph.
+
+The node is a driver (like nav2's BasicNavigator): its `run()` owns the loop and spins the
+executor while it waits for the other nodes' services, so it never blocks a callback.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import asdict, fields
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from aem_evolver.episode_client import EpisodeClient, GraphError
+from aem_evolver.experiment import Experiment, load_experiment
+from aem_evolver.fast_evaluator import FastEvaluator
+from aem_evolver.graph_evaluator import GraphEvaluator
+from aem_evolver.replay import REPLAY_FILE, ReplayingEvaluator, ReplayReport, replay, write_reports
+from aem_evolver.trials import ExperimentRun, run_experiment, trial_seed
+from khepera_sim.ros_environment import prepare_ros_environment
+from khepera_sim.simulator import SimParams
+
+EVALUATORS = ("fast", "graph")
+REPLAYS = ("run", "generation", "none")
+
+
+def graph_settings(experiment: Experiment) -> tuple[dict, dict, dict]:
+    """The simulator, behaviour and recogniser parameters an experiment fixes."""
+    sim = {field.name: getattr(experiment.sim, field.name) for field in fields(SimParams)}
+    behavior = {"s_max": experiment.s_max, "home_radius": float(experiment.home_radius)}
+    return sim, behavior, {"padding": str(experiment.padding)}
+
+
+class EvolverNode(Node):
+    """Evolves AEM behaviours; see README, "Evolving"."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("aem_evolver_node", **kwargs)
+        self.declare_parameter("experiment", "exp3")
+        self.declare_parameter("set", 1)
+        self.declare_parameter("trials", 0)  # 0: the experiment's
+        self.declare_parameter("generations", 0)  # 0: the experiment's
+        self.declare_parameter("seed", 0)
+        self.declare_parameter("workers", 1)
+        self.declare_parameter("evaluator", "fast")
+        self.declare_parameter("replay", "run")
+        self.declare_parameter("out", "out/evolve")
+        self.declare_parameter("resume", "")
+        self.declare_parameter("progress", True)
+        self.declare_parameter("stall_timeout", 10.0)
+        self.add_on_set_parameters_callback(self.parameters_callback)
+        self.reports: list[ReplayReport] = []
+
+    def parameters_callback(self, parameters) -> SetParametersResult:
+        for parameter in parameters:
+            name, value = parameter.name, parameter.value
+            if name == "evaluator" and value not in EVALUATORS:
+                return SetParametersResult(
+                    successful=False, reason=f"evaluator: expected one of {EVALUATORS}"
+                )
+            if name == "replay" and value not in REPLAYS:
+                return SetParametersResult(
+                    successful=False, reason=f"replay: expected one of {REPLAYS}"
+                )
+            if name in ("set", "workers") and not (isinstance(value, int) and value >= 1):
+                return SetParametersResult(successful=False, reason=f"{name}: expected >= 1")
+            if name in ("trials", "generations", "seed") and not (
+                isinstance(value, int) and value >= 0
+            ):
+                return SetParametersResult(successful=False, reason=f"{name}: expected >= 0")
+        return SetParametersResult(successful=True)
+
+    def value(self, name: str):
+        return self.get_parameter(name).value
+
+    def run(self, executor: Executor) -> ExperimentRun:
+        """Run the evolution described by the parameters; write results and replays."""
+        experiment = load_experiment(self.value("experiment"))
+        evaluator, replay_mode = self.value("evaluator"), self.value("replay")
+        trials = self.value("trials") or experiment.trials
+        needs_graph = evaluator == "graph" or replay_mode != "none"
+        if needs_graph and self.value("workers") != 1 and (
+            evaluator == "graph" or replay_mode == "generation"
+        ):
+            raise GraphError("graph evaluation and per-generation replay need workers = 1")
+        client = None
+        if needs_graph:
+            client = EpisodeClient(self, executor, stall_timeout=self.value("stall_timeout"))
+            client.wait_for_graph(timeout=30.0)
+            client.configure(*graph_settings(experiment))
+        seed = self.value("seed")
+        trial_of_seed = {trial_seed(seed, t): t for t in range(1, trials + 1)}
+
+        def graph_factory(environments, labels, trial_seed_value, sim_params, **kwargs):
+            return GraphEvaluator(client, environments, labels, trial_seed_value, sim_params,
+                                  **kwargs)
+
+        def replaying_factory(environments, labels, trial_seed_value, sim_params, **kwargs):
+            return ReplayingEvaluator(
+                FastEvaluator(environments, labels, trial_seed_value, sim_params, **kwargs),
+                graph_factory(environments, labels, trial_seed_value, sim_params, **kwargs),
+                trial_of_seed[trial_seed_value],
+                self._record,
+            )
+
+        factory = None
+        if evaluator == "graph":
+            factory = graph_factory
+        elif replay_mode == "generation":
+            factory = replaying_factory
+        out = Path(self.value("out"))
+        run = run_experiment(
+            experiment,
+            self.value("set"),
+            trials=trials,
+            generations=self.value("generations") or None,
+            seed=seed,
+            workers=self.value("workers"),
+            out_dir=out,
+            resume_dir=self.value("resume") or None,
+            progress=self.value("progress"),
+            evaluator_factory=factory,
+        )
+        if replay_mode == "run" and evaluator == "fast":
+            self._replay_best(experiment, run, client)
+        if self.reports:
+            write_reports(run.out_dir / REPLAY_FILE, self.reports)
+        return run
+
+    def _record(self, report: ReplayReport) -> None:
+        self.reports.append(report)
+        verdict = "reproduced" if report.reproduced else "DIFFERS: " + "; ".join(report.mismatches)
+        self.get_logger().info(
+            f"graph replay of trial {report.trial} generation {report.generation} individual "
+            f"{report.individual}: {verdict} (f fast {report.fast_fitness['f']:.4f}, "
+            f"graph {report.graph_fitness['f']:.4f})"
+        )
+
+    def _replay_best(self, experiment: Experiment, run: ExperimentRun, client) -> None:
+        best = max(run.trials, key=lambda trial: trial.max_fitness)
+        training_set = experiment.training_set(self.value("set"))
+        environments = training_set.load_environments(experiment.sim.robot_radius)
+        settings = {
+            "s_max": experiment.s_max,
+            "home_radius": experiment.home_radius,
+            "padding": experiment.padding,
+        }
+        fast = FastEvaluator(environments, training_set.classes, best.seed, experiment.sim,
+                             **settings)
+        graph = GraphEvaluator(client, environments, training_set.classes, best.seed,
+                               experiment.sim, **settings)
+        self._record(
+            replay(fast, graph, best.genome, best.trial, best.best["generation"],
+                   best.best["individual"])
+        )
+
+
+def main(args=None) -> None:
+    prepare_ros_environment()
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = EvolverNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        run = node.run(executor)
+        node.get_logger().info(f"results in {run.out_dir}: {asdict(run)['summary']['success_rate']}")
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (GraphError, ValueError, OSError) as error:
+        if node is not None:
+            node.get_logger().fatal(str(error))
+        status = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(status)

@@ -1,0 +1,121 @@
+"""Replay individuals through the ROS graph and check the fast evaluator's result there.
+
+A replay runs the very episodes the kernel ran for an individual (same trial seed, same
+episode indices) through simulator, behaviour and recogniser nodes, then compares every
+action sequence and the fitness. They must be equal: this is the transfer check from the
+fast evaluator to the ROS simulator node.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from aem_evolver.fast_evaluator import FastEvaluator, IndividualEpisodes
+from aem_evolver.fitness import Fitness
+from aem_evolver.graph_evaluator import GraphEvaluation, GraphEvaluator
+
+REPLAY_FILE = "replay.json"
+
+
+@dataclass(frozen=True)
+class ReplayReport:
+    """Whether the graph reproduced the kernel for one individual."""
+
+    trial: int
+    generation: int
+    individual: int
+    sequences_equal: bool
+    fitness_equal: bool
+    mismatches: tuple[str, ...]
+    fast_fitness: dict
+    graph_fitness: dict
+
+    @property
+    def reproduced(self) -> bool:
+        return self.sequences_equal and self.fitness_equal
+
+
+def compare(
+    fast: IndividualEpisodes, graph: GraphEvaluation, trial: int, generation: int, individual: int
+) -> ReplayReport:
+    """Compare the kernel's and the graph's episodes and fitness of one individual."""
+    mismatches = []
+    for phase, kernel_runs, graph_runs in (
+        ("training", fast.train, graph.training),
+        ("test", fast.test, graph.test),
+    ):
+        for kernel_run, graph_run in zip(kernel_runs, graph_runs):
+            ours, theirs = tuple(int(a) for a in kernel_run.actions), graph_run.actions
+            if ours != theirs or (kernel_run.escaped, kernel_run.homed) != (
+                graph_run.escaped,
+                graph_run.homed,
+            ):
+                step = next(
+                    (i for i, (a, b) in enumerate(zip(ours, theirs)) if a != b),
+                    min(len(ours), len(theirs)),
+                )
+                mismatches.append(
+                    f"{phase} run in {kernel_run.environment}: kernel {len(ours)} actions, "
+                    f"graph {len(theirs)}, first difference at step {step}"
+                )
+    return ReplayReport(
+        trial=trial,
+        generation=generation,
+        individual=individual,
+        sequences_equal=not mismatches,
+        fitness_equal=fast.fitness == graph.fitness,
+        mismatches=tuple(mismatches),
+        fast_fitness=asdict(fast.fitness),
+        graph_fitness=asdict(graph.fitness),
+    )
+
+
+def replay(
+    fast: FastEvaluator,
+    graph: GraphEvaluator,
+    genome: np.ndarray,
+    trial: int,
+    generation: int,
+    individual: int,
+) -> ReplayReport:
+    """Run one individual's evaluation on both evaluators and compare."""
+    kernel_side = fast.episodes(genome, generation, individual, record_trace=False)
+    graph_side = graph.evaluate_individual(genome, generation, individual)
+    return compare(kernel_side, graph_side, trial, generation, individual)
+
+
+class ReplayingEvaluator:
+    """The fast evaluator, replaying each generation's best individual through the graph."""
+
+    def __init__(
+        self,
+        fast: FastEvaluator,
+        graph: GraphEvaluator,
+        trial: int,
+        report: Callable[[ReplayReport], None],
+    ) -> None:
+        self.fast = fast
+        self.graph = graph
+        self.trial = trial
+        self.report = report
+
+    def __call__(self, population: np.ndarray, generation: int) -> list[Fitness]:
+        scores = self.fast(population, generation)
+        best = int(np.argmax([score.f for score in scores]))
+        self.report(replay(self.fast, self.graph, population[best], self.trial, generation, best))
+        return scores
+
+
+def write_reports(path: str | os.PathLike[str], reports: list[ReplayReport]) -> None:
+    """Write the replay reports (and whether all reproduced) as JSON."""
+    document = {
+        "all_reproduced": all(report.reproduced for report in reports),
+        "replays": [asdict(report) | {"reproduced": report.reproduced} for report in reports],
+    }
+    Path(path).write_text(json.dumps(document, indent=2) + "\n", encoding="utf-8")

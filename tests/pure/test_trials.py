@@ -1,0 +1,252 @@
+"""Experiment runs: output files, determinism, parallel workers, resume, and a real solve."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from aem_behavior.genome import load_genome
+from aem_evolver import trials as trials_module
+from aem_evolver.experiment import Experiment, load_experiment
+from aem_evolver.fast_evaluator import FastEvaluator
+from aem_evolver.fitness import Fitness
+from aem_evolver.ga import GAParams, evolve, gn_of, load_checkpoint
+from aem_evolver.trials import (
+    TrialSummary,
+    read_logbook,
+    run_experiment,
+    trial_dir_name,
+    trial_seed,
+)
+from khepera_sim.noise import mix64
+
+TRIAL_FILES = ('logbook.csv', 'checkpoint.npz', 'best.genome', 'result.json')
+RUN_FILES = ('config.json', 'summary.json', 'summary.md', 'traces.png', 'fitness.png')
+COMPARED = ['summary.json', 'summary.md'] + [
+    f'{trial_dir_name(t)}/{name}' for t in (1, 2)
+    for name in ('logbook.csv', 'best.genome', 'result.json')]
+
+
+@cache
+def tiny() -> Experiment:
+    """Exp-1 with a population of 8."""
+    exp = load_experiment('exp1')
+    return dataclasses.replace(exp, ga=dataclasses.replace(exp.ga, population_size=8))
+
+
+def run(out: Path, **kw):
+    options = {'trials': 2, 'generations': 3, 'seed': 0, 'progress': False}
+    options.update(kw)
+    return run_experiment(tiny(), 1, out_dir=out, **options)
+
+
+@pytest.fixture(scope='module')
+def reference_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp('runs') / 'reference'
+    run(out)
+    return out
+
+
+def assert_same_files(a: Path, b: Path) -> None:
+    for name in COMPARED:
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    for t in (1, 2):
+        one = load_checkpoint(a / trial_dir_name(t) / 'checkpoint.npz')
+        two = load_checkpoint(b / trial_dir_name(t) / 'checkpoint.npz')
+        assert one.logbook == two.logbook and one.hall_of_fame == two.hall_of_fame
+        assert np.array_equal(one.population, two.population)
+
+
+def test_trial_seed_is_the_documented_mix() -> None:
+    assert trial_seed(0, 1) == mix64(mix64(0) ^ 1) >> 33
+    assert trial_seed(12345, 7) == mix64(mix64(12345) ^ 7) >> 33
+    seeds = {trial_seed(s, t) for s in range(5) for t in range(1, 21)}
+    assert len(seeds) == 100 and all(0 <= s < 2**31 for s in seeds)
+    with pytest.raises(ValueError):
+        trial_seed(0, 0)
+    with pytest.raises(ValueError):
+        trial_seed(-1, 1)
+
+
+def test_a_run_writes_every_documented_file(reference_run: Path) -> None:
+    for name in RUN_FILES:
+        assert (reference_run / name).is_file(), name
+    for t in (1, 2):
+        for name in TRIAL_FILES:
+            assert (reference_run / trial_dir_name(t) / name).is_file(), (t, name)
+    for name in ('traces.png', 'fitness.png'):
+        data = (reference_run / name).read_bytes()
+        assert data.startswith(b'\x89PNG') and len(data) > 10_000
+
+    config = json.loads((reference_run / 'config.json').read_text())
+    assert config['experiment']['name'] == 'exp1'
+    assert config['set'] == {'index': 1, 'name': 'empty+L', 'environments': ['empty', 'L'],
+                             'classes': ['empty', 'L']}
+    assert config['ga'] == GAParams(population_size=8, generations=3).to_dict()
+    assert config['episode'] == {'s_max': 2000, 'home_radius': 0.1}
+    assert config['sim']['noise'] is True
+    assert (config['trials'], config['seed']) == (2, 0)
+    assert config['trial_seeds'] == [trial_seed(0, 1), trial_seed(0, 2)]
+    assert config['evaluator'] == 'aem_evolver.fast_evaluator.FastEvaluator'
+
+    summary = json.loads((reference_run / 'summary.json').read_text())
+    assert {'trials', 'success_rate', 'gn_median', 'gn_quartiles', 'max_fitness'} <= set(summary)
+    assert len(summary['trials']) == 2
+    gns = []
+    for t, row in enumerate(summary['trials'], start=1):
+        assert {'seed', 'gn', 'max_fitness', 'success'} <= set(row)
+        assert row['seed'] == trial_seed(0, t)
+        logbook = read_logbook(reference_run / trial_dir_name(t) / 'logbook.csv')
+        assert len(logbook) == 3
+        assert row['gn'] == gn_of(logbook)
+        assert row['success'] == (row['gn'] is not None)
+        assert row['max_fitness'] == max(logbook.column('best_f'))
+        if row['gn'] is not None:
+            gns.append(row['gn'])
+        genome_file = reference_run / trial_dir_name(t) / 'best.genome'
+        text = genome_file.read_text()
+        assert 'exp1' in text and 'set 1' in text and f'trial {t}' in text and 'f = ' in text
+        result = json.loads((reference_run / trial_dir_name(t) / 'result.json').read_text())
+        assert list(load_genome(genome_file)) == [int(g) for g in result['genome']]
+        checkpoint = load_checkpoint(reference_run / trial_dir_name(t) / 'checkpoint.npz')
+        assert checkpoint.next_generation == 3 and checkpoint.logbook == logbook
+    assert summary['success_rate'] == len(gns) / 2
+    assert summary['max_fitness'] == max(r['max_fitness'] for r in summary['trials'])
+    if gns:
+        assert summary['gn_median'] == float(np.median(gns))
+        assert summary['gn_quartiles'] == [float(q) for q in np.percentile(gns, [25, 75])]
+    else:
+        assert summary['gn_median'] is None and summary['gn_quartiles'] is None
+    table = (reference_run / 'summary.md').read_text()
+    assert '| trial | seed | GN | max f | success |' in table and 'Success rate' in table
+
+
+def test_same_seed_same_run_and_progress_bar(reference_run: Path, tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    run(tmp_path / 'again', progress=True)
+    assert 'exp1 set 1' in capsys.readouterr().err
+    assert_same_files(reference_run, tmp_path / 'again')
+
+
+def test_other_seed_other_run(reference_run: Path, tmp_path: Path) -> None:
+    result = run(tmp_path / 'other', seed=1)
+    assert [t.seed for t in result.trials] == [trial_seed(1, 1), trial_seed(1, 2)]
+    assert (tmp_path / 'other' / 'summary.json').read_bytes() != (
+        reference_run / 'summary.json').read_bytes()
+
+
+def test_two_workers_give_the_same_run(reference_run: Path, tmp_path: Path) -> None:
+    run(tmp_path / 'parallel', workers=2)
+    assert_same_files(reference_run, tmp_path / 'parallel')
+
+
+class KilledEvaluator(FastEvaluator):
+    """FastEvaluator that dies in generation 2 of trial 2 (as if the run were killed)."""
+
+    def __call__(self, population: np.ndarray, generation: int) -> list[Fitness]:
+        if self.seed == trial_seed(0, 2) and generation == 2:
+            raise RuntimeError('simulated kill')
+        return super().__call__(population, generation)
+
+
+def test_resume_after_a_kill_equals_the_uninterrupted_run(reference_run: Path,
+                                                          tmp_path: Path) -> None:
+    killed = tmp_path / 'killed'
+    with pytest.raises(RuntimeError, match='simulated kill'):
+        run(killed, evaluator_factory=KilledEvaluator)
+    assert (killed / 'trial-01' / 'result.json').is_file()
+    assert not (killed / 'trial-02' / 'result.json').exists()
+    assert load_checkpoint(killed / 'trial-02' / 'checkpoint.npz').next_generation == 2
+    assert not (killed / 'summary.json').exists()
+    copy = tmp_path / 'killed-copy'
+    shutil.copytree(killed, copy)
+
+    # Resume in place, and into a new folder.
+    run(None, resume_dir=killed)
+    assert_same_files(reference_run, killed)
+    run(tmp_path / 'resumed-elsewhere', resume_dir=copy)
+    assert_same_files(reference_run, tmp_path / 'resumed-elsewhere')
+    assert not (copy / 'summary.json').exists()
+    # Resuming a finished run changes nothing.
+    run(None, resume_dir=killed)
+    assert_same_files(reference_run, killed)
+
+
+def test_refuses_to_overwrite_or_to_resume_with_other_settings(reference_run: Path,
+                                                                tmp_path: Path) -> None:
+    with pytest.raises(FileExistsError, match='already holds a run'):
+        run(reference_run)
+    with pytest.raises(ValueError, match='cannot resume.*ga'):
+        run(None, resume_dir=reference_run, generations=4)
+    with pytest.raises(ValueError, match='cannot resume.*seed'):
+        run(None, resume_dir=reference_run, seed=3)
+    with pytest.raises(FileNotFoundError, match='no config.json'):
+        run(None, resume_dir=tmp_path)
+    with pytest.raises(ValueError, match='out_dir'):
+        run(None)
+    with pytest.raises(ValueError, match='sets 1..5'):
+        run_experiment(tiny(), 6, out_dir=tmp_path / 'x', progress=False)
+
+
+def constant_evaluator(environments, labels, seed, sim_params, **options):
+    """An evaluator factory whose every individual scores f = 2.5."""
+
+    def evaluate(population: np.ndarray, generation: int) -> list[Fitness]:
+        return [Fitness(2.5, 1.0, 1.0, 0.5, 100.0) for _ in population]
+
+    return evaluate
+
+
+def test_stop_on_success_ends_a_trial_at_its_gn(tmp_path: Path) -> None:
+    exp = dataclasses.replace(tiny(), stop_on_success=True)
+    result = run_experiment(exp, 1, trials=1, generations=5, out_dir=tmp_path / 'stop',
+                            progress=False, evaluator_factory=constant_evaluator)
+    (trial,) = result.trials
+    assert (trial.gn, trial.generations_run, trial.stopped_early) == (0, 1, True)
+    assert result.summary['success_rate'] == 1.0 and result.summary['gn_median'] == 0.0
+    assert len(read_logbook(tmp_path / 'stop' / 'trial-01' / 'logbook.csv')) == 1
+    # Without stop_on_success every generation runs.
+    full = run_experiment(tiny(), 1, trials=1, generations=5, out_dir=tmp_path / 'full',
+                          progress=False, evaluator_factory=constant_evaluator)
+    assert full.trials[0].generations_run == 5 and full.trials[0].gn == 0
+
+
+def test_summary_statistics() -> None:
+    def trial(t: int, gn: int | None, f: float) -> TrialSummary:
+        best = {'generation': 0, 'individual': 0, 'f': f, 'g': 1.0, 'h': 1.0, 'k': 0.0,
+                'mean_length': 1.0}
+        return TrialSummary(t, t, gn, f, gn is not None, 10, False, best, (0,) * 72)
+
+    exp = tiny()
+    rows = [trial(1, 2, 2.5), trial(2, None, 1.5), trial(3, 9, 2.9), trial(4, 5, 2.9)]
+    summary = trials_module._summary(exp, exp.training_set(1), exp.ga, 0, rows)
+    assert summary['success_rate'] == 0.75
+    assert summary['gn_median'] == 5.0 and summary['gn_quartiles'] == [3.5, 7.0]
+    assert summary['max_fitness'] == 2.9 and summary['best']['trial'] == 3
+    none = trials_module._summary(exp, exp.training_set(1), exp.ga, 0, rows[1:2])
+    assert none['success_rate'] == 0.0
+    assert none['gn_median'] is None and none['gn_quartiles'] is None
+
+
+def test_short_fast_evolution_reaches_f_above_2() -> None:
+    exp = load_experiment('exp1')
+    tset = exp.training_set(1)
+    seed = trial_seed(2024, 1)
+    evaluate = FastEvaluator(tset.load_environments(), tset.classes, seed, exp.sim,
+                             s_max=exp.s_max, home_radius=exp.home_radius,
+                             padding=exp.padding)
+    result = evolve(GAParams(population_size=20, generations=10), evaluate, seed)
+    assert result.best_fitness.f > 2.0
+    assert result.gn is not None and result.gn < 10
+    assert result.best_fitness.g == 1.0 and result.best_fitness.h == 1.0
+    # The replay of the best evaluation is that evaluation.
+    best = result.hall_of_fame[0]
+    replay = evaluate.episodes(best.genome, best.generation, best.index)
+    assert replay.fitness == best.fitness
+    assert all(e.homed for e in replay.train + replay.test)
