@@ -138,7 +138,7 @@ def _graph(args: argparse.Namespace, nodes=None):
 
     return Graph(
         overrides=parse_overrides(args.param),
-        nodes=nodes or DEFAULT_NODES,
+        nodes=DEFAULT_NODES if nodes is None else nodes,
         multiprocess=args.multiprocess,
         executor_kind=args.executor,
     )

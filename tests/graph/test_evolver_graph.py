@@ -1,0 +1,128 @@
+"""The evolver through the graph: a short graph-evaluated evolution, replays, timeouts."""
+
+import csv
+
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from aem_behavior.aem_behavior_node import BehaviorNode
+from aem_evolver.aem_evolver_node import EvolverNode
+from aem_evolver.episode_client import EpisodeClient, GraphError
+from aem_recognizer.aem_recognizer_node import RecognizerNode
+from khepera_sim.khepera_sim_node import KheperaSimNode
+
+EXPERIMENT = """
+name: tiny
+sets:
+  - name: two
+    environments: [small-empty, L]
+ga: {population_size: 4, generations: 2}
+episode: {s_max: 250}
+trials: 1
+"""
+
+
+@pytest.fixture
+def graph_nodes(ros_context):
+    executor = SingleThreadedExecutor(context=ros_context)
+    nodes = [
+        KheperaSimNode(context=ros_context),
+        BehaviorNode(context=ros_context),
+        RecognizerNode(context=ros_context),
+    ]
+    for node in nodes:
+        executor.add_node(node)
+    yield executor, nodes
+    for node in nodes:
+        executor.remove_node(node)
+        node.destroy_node()
+    executor.shutdown()
+
+
+def evolve(context, executor, out, **parameters):
+    evolver = EvolverNode(
+        context=context,
+        parameter_overrides=[Parameter(k, value=v) for k, v in parameters.items()]
+        + [Parameter("out", value=str(out)), Parameter("progress", value=False)],
+    )
+    executor.add_node(evolver)
+    try:
+        return evolver, evolver.run(executor)
+    finally:
+        executor.remove_node(evolver)
+        evolver.destroy_node()
+
+
+def logbook(run):
+    with open(run.out_dir / "trial-01" / "logbook.csv") as stream:
+        return list(csv.DictReader(stream))
+
+
+def test_graph_evaluated_evolution_equals_the_fast_one(ros_context, graph_nodes, tmp_path):
+    executor, _ = graph_nodes
+    experiment = tmp_path / "tiny.yaml"
+    experiment.write_text(EXPERIMENT)
+    _, graph_run = evolve(
+        ros_context, executor, tmp_path / "graph", experiment=str(experiment),
+        evaluator="graph", replay="none", seed=3,
+    )
+    evolver, fast_run = evolve(
+        ros_context, executor, tmp_path / "fast", experiment=str(experiment),
+        evaluator="fast", replay="run", seed=3,
+    )
+    assert len(logbook(graph_run)) == 2
+    assert logbook(graph_run) == logbook(fast_run)
+    assert graph_run.summary["trials"] == fast_run.summary["trials"]
+    assert [report.reproduced for report in evolver.reports] == [True]
+    assert (fast_run.out_dir / "replay.json").is_file()
+
+
+def test_per_generation_replay_reproduces_every_best(ros_context, graph_nodes, tmp_path):
+    executor, _ = graph_nodes
+    experiment = tmp_path / "tiny.yaml"
+    experiment.write_text(EXPERIMENT)
+    evolver, _ = evolve(
+        ros_context, executor, tmp_path / "run", experiment=str(experiment),
+        replay="generation", seed=5,
+    )
+    assert [report.generation for report in evolver.reports] == [0, 1]
+    assert all(report.reproduced for report in evolver.reports)
+
+
+def test_a_dead_node_fails_clearly_instead_of_hanging(ros_context, graph_nodes):
+    executor, nodes = graph_nodes
+    driver = Node("driver", context=ros_context)
+    executor.add_node(driver)
+    client = EpisodeClient(driver, executor, service_timeout=2.0, stall_timeout=2.0)
+    client.wait_for_graph()
+    behavior = nodes[1]
+    executor.remove_node(behavior)  # the behaviour stops answering: it is dead to the graph
+    with pytest.raises(GraphError, match="timed out after 2.0 s waiting for the answer"):
+        client.run_episode("L", seed=0, episode=0)
+    sim = nodes[0]
+    executor.add_node(behavior)
+    executor.remove_node(sim)  # now the simulator is silent
+    with pytest.raises(GraphError, match="timed out"):
+        client.run_episode("L", seed=0, episode=0)
+    executor.add_node(sim)
+    executor.remove_node(driver)
+    driver.destroy_node()
+
+
+def test_a_stalled_episode_times_out(ros_context, graph_nodes):
+    executor, nodes = graph_nodes
+    driver = Node("driver", context=ros_context)
+    executor.add_node(driver)
+    client = EpisodeClient(driver, executor, stall_timeout=1.0)
+    client.wait_for_graph()
+    sim = nodes[0]
+    # The simulator still answers its reset but stops stepping on cmd_vel: a stall.
+    sim.cmd_vel_callback = lambda message: None
+    for subscription in list(sim.subscriptions):
+        sim.destroy_subscription(subscription)
+    with pytest.raises(GraphError, match="stalled: no action for 1.0 s after 1 actions"):
+        client.run_episode("L", seed=0, episode=0)
+    executor.remove_node(driver)
+    driver.destroy_node()
