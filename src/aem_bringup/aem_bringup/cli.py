@@ -41,6 +41,10 @@ def build_parser() -> argparse.ArgumentParser:
     launch = commands.add_parser("launch", help="start the node graph and spin until Ctrl-C")
     _graph_arguments(launch)
     launch.add_argument("--duration", type=float, help="stop after this many seconds")
+    launch.add_argument(
+        "--with-evolver", action="store_true",
+        help="add the evolver: it runs the GA of its parameters once the graph is up",
+    )
 
     run = commands.add_parser("run", help="run one episode through the graph (lock-step)")
     run.add_argument("--env", required=True, help="environment name or file")
@@ -72,19 +76,24 @@ def build_parser() -> argparse.ArgumentParser:
     demo = commands.add_parser(
         "demo", help="the main job: Exp-3, 20 trials on the kernel, best replayed in the graph"
     )
-    _evolve_arguments(demo, default_out=Path("out/demo"), default_trials=20)
+    _evolve_arguments(demo, default_out=Path("out/demo"), default_trials=20, default_workers=2)
     return parser
 
 
 def _evolve_arguments(
-    parser: argparse.ArgumentParser, default_out: Path | None, default_trials: int = 0
+    parser: argparse.ArgumentParser,
+    default_out: Path | None,
+    default_trials: int = 0,
+    default_workers: int = 1,
 ) -> None:
     parser.add_argument("--experiment", default="exp3", help="experiment name or file")
     parser.add_argument("--set", type=int, default=1, help="training set, from 1")
     parser.add_argument("--trials", type=int, default=default_trials, help="0: experiment's")
     parser.add_argument("--generations", type=int, default=0, help="0: experiment's")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--workers", type=int, default=1, help="trials run in parallel")
+    parser.add_argument(
+        "--workers", type=int, default=default_workers, help="trials run in parallel processes"
+    )
     parser.add_argument("--evaluator", default="fast", choices=("fast", "graph"))
     parser.add_argument(
         "--replay", default="run", choices=("run", "generation", "none"),
@@ -153,8 +162,15 @@ def _client(graph):
 
 
 def command_launch(args: argparse.Namespace) -> int:
-    with _graph(args) as graph:
+    from aem_bringup.graph import DEFAULT_NODES
+
+    nodes = DEFAULT_NODES + (("aem_evolver_node",) if args.with_evolver else ())
+    with _graph(args, nodes=nodes) as graph:
         print("graph running; Ctrl-C to stop", file=sys.stderr)
+        for node in graph.local_nodes:
+            if node.get_name() == "aem_evolver_node":
+                run = node.run(graph.executor)
+                print(f"evolution finished: results in {run.out_dir}", file=sys.stderr)
         deadline = None if args.duration is None else time.monotonic() + args.duration
         try:
             while deadline is None or time.monotonic() < deadline:

@@ -36,6 +36,9 @@ NODES = {
     "aem_recognizer_node": NodeSpec(
         "aem_recognizer_node", "aem_recognizer", "aem_recognizer_node", "RecognizerNode"
     ),
+    "aem_evolver_node": NodeSpec(
+        "aem_evolver_node", "aem_evolver", "aem_evolver_node", "EvolverNode"
+    ),
 }
 DEFAULT_NODES = ("khepera_sim_node", "aem_behavior_node", "aem_recognizer_node")
 
@@ -60,17 +63,21 @@ def config_path(package: str) -> Path:
     return Path(spec.origin).resolve().parent.parent / "config" / f"{package}.yaml"
 
 
-def node_parameters(node: str) -> dict[str, Any]:
-    """The `ros__parameters` of `node` in its package's config file ({} if none)."""
-    path = config_path(NODES[node].package)
+def _section(path: Path, key: str) -> dict[str, Any]:
     if not path.is_file():
         return {}
     document = yaml.safe_load(path.read_text()) or {}
-    section = document.get(node, {}) or {}
-    parameters = section.get("ros__parameters", {}) or {}
+    parameters = (document.get(key, {}) or {}).get("ros__parameters", {}) or {}
     if not isinstance(parameters, dict):
-        raise GraphConfigError(f"{path}: {node}.ros__parameters must be a mapping")
+        raise GraphConfigError(f"{path}: {key}.ros__parameters must be a mapping")
     return parameters
+
+
+def node_parameters(node: str) -> dict[str, Any]:
+    """Graph-wide (aem_bringup's "/**") then the node's own package config parameters."""
+    merged = _section(config_path("aem_bringup"), "/**")
+    merged.update(_section(config_path(NODES[node].package), node))
+    return merged
 
 
 def parse_overrides(items: list[str]) -> dict[str, dict[str, Any]]:
@@ -81,7 +88,7 @@ def parse_overrides(items: list[str]) -> dict[str, dict[str, Any]]:
         node, dot, parameter = target.partition(".")
         if not (separator and dot and node and parameter):
             raise GraphConfigError(f"--param {item!r}: expected NODE.PARAMETER=VALUE")
-        if node not in NODES and node != "aem_evolver_node":
+        if node not in NODES:
             raise GraphConfigError(
                 f"--param {item!r}: unknown node {node!r}; nodes: {', '.join(NODES)}"
             )
@@ -179,9 +186,9 @@ class Graph:
             self.processes.append(subprocess.Popen(command, stdin=subprocess.DEVNULL))
 
     def check_processes(self) -> None:
-        """Raise if a node process died."""
+        """Raise if a node process died (the evolver's process ends by itself, with 0)."""
         for process in self.processes:
-            if process.poll() is not None:
+            if process.poll() not in (None, 0):
                 raise RuntimeError(
                     f"node process {process.args[0]} exited with code {process.returncode}"
                 )

@@ -1,3 +1,4 @@
-# Parameters of the whole graph, one section per node; "/**" applies to all.
+# Graph-wide parameters: "/**" applies to every node `aem` starts (before each package's
+# own config/<package>.yaml and the command line's --param overrides).
 /**:
   ros__parameters: {}

@@ -1,3 +1,21 @@
-# Default parameters of khepera_sim_node; launch files load this file.
+# Default parameters of khepera_sim_node (SI units); `aem` and the launch files load this file.
 khepera_sim_node:
-  ros__parameters: {}
+  ros__parameters:
+    environment: empty      # built-in name (aem envs) or path to an environment file
+    seed: 0                 # noise seed of the first episode (reset_episode sets later ones)
+    episode: 0              # episode index of the first episode's noise stream
+    mode: lockstep          # lockstep: one control period per cmd_vel | realtime
+    rate: 10.0              # realtime: simulation steps per simulated second (Hz)
+    real_time_factor: 1.0   # realtime: simulated seconds per wall-clock second
+    home_radius: 0.1        # m, the home circle drawn in world_markers
+    # Robot and noise (khepera_sim.simulator.SimParams; validated together):
+    robot_radius: 0.025
+    wheel_base: 0.053
+    control_period: 0.1     # s of simulated time one command lasts
+    ir_max_range: 0.06
+    encoder_resolution: 8.333333333333333e-05   # m per encoder pulse (1/12 mm)
+    noise: true
+    motor_noise: 0.1        # A1 distance x U(0.9, 1.1)
+    turn_noise: 0.05        # turn angle x U(0.95, 1.05)
+    ir_noise: 0.1           # IR distance x U(0.9, 1.1)
+    light_noise: 0.05       # ambient reading x U(0.95, 1.05)

@@ -1,0 +1,20 @@
+"""Start aem_behavior_node with config/aem_behavior.yaml (full ROS 2 install: ros2 launch aem_behavior aem_behavior.launch.py)."""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import SetEnvironmentVariable
+from launch_ros.actions import Node
+
+
+def generate_launch_description():
+    config = os.path.join(get_package_share_directory('aem_behavior'), 'config', 'aem_behavior.yaml')
+    return LaunchDescription([
+        # Keep DDS discovery on this machine unless the user chose otherwise.
+        SetEnvironmentVariable(
+            'ROS_AUTOMATIC_DISCOVERY_RANGE',
+            os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')),
+        Node(package='aem_behavior', executable='aem_behavior_node', name='aem_behavior_node', parameters=[config],
+             output='screen'),
+    ])

@@ -1,0 +1,20 @@
+"""Start aem_evolver_node with config/aem_evolver.yaml (full ROS 2 install: ros2 launch aem_evolver aem_evolver.launch.py)."""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import SetEnvironmentVariable
+from launch_ros.actions import Node
+
+
+def generate_launch_description():
+    config = os.path.join(get_package_share_directory('aem_evolver'), 'config', 'aem_evolver.yaml')
+    return LaunchDescription([
+        # Keep DDS discovery on this machine unless the user chose otherwise.
+        SetEnvironmentVariable(
+            'ROS_AUTOMATIC_DISCOVERY_RANGE',
+            os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')),
+        Node(package='aem_evolver', executable='aem_evolver_node', name='aem_evolver_node', parameters=[config],
+             output='screen'),
+    ])
