@@ -1,0 +1,135 @@
+"""The simulator node in-process: commands in, sensors out, reset, modes, bad parameters."""
+
+import time
+
+import pytest
+from aem_interfaces.srv import ResetEpisode
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Illuminance, Range
+from visualization_msgs.msg import MarkerArray
+
+from khepera_sim.khepera_sim_node import KheperaSimNode
+
+RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
+
+
+class Probe:
+    """A test node recording everything the simulator publishes."""
+
+    def __init__(self, context, executor):
+        self.node = Node("probe", context=context)
+        self.executor = executor
+        executor.add_node(self.node)
+        self.messages = {}
+        topics = [(f"ps{i}", Range) for i in range(8)] + [(f"ls{i}", Illuminance) for i in range(8)]
+        topics += [("odom", Odometry), ("ground_truth", Odometry), ("/clock", Clock)]
+        for topic, kind in topics:
+            self.messages[topic] = []
+            self.node.create_subscription(kind, topic, self.messages[topic].append, RELIABLE)
+        self.messages["world_markers"] = []
+        self.node.create_subscription(
+            MarkerArray, "world_markers", self.messages["world_markers"].append, LATCHED
+        )
+        self.commands = self.node.create_publisher(Twist, "cmd_vel", RELIABLE)
+        self.reset = self.node.create_client(ResetEpisode, "reset_episode")
+
+    def spin_until(self, done, timeout=10.0):
+        deadline = time.monotonic() + timeout
+        while not done():
+            assert time.monotonic() < deadline, "timed out"
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def count(self, topic):
+        return len(self.messages[topic])
+
+
+@pytest.fixture
+def sim_and_probe(ros_context, request):
+    parameters = getattr(request, "param", {})
+    executor = SingleThreadedExecutor(context=ros_context)
+    probe = Probe(ros_context, executor)
+    sim = KheperaSimNode(
+        context=ros_context,
+        parameter_overrides=[Parameter(k, value=v) for k, v in parameters.items()],
+    )
+    executor.add_node(sim)
+    probe.spin_until(lambda: probe.commands.get_subscription_count() > 0)
+    yield sim, probe
+    for node in (sim, probe.node):
+        executor.remove_node(node)
+        node.destroy_node()
+    executor.shutdown()
+
+
+def test_commands_advance_the_robot_and_every_sensor_publishes(sim_and_probe):
+    sim, probe = sim_and_probe
+    probe.spin_until(lambda: probe.count("world_markers") >= 1)  # latched: arrives late too
+    before = probe.count("odom")
+    forward = Twist()
+    forward.linear.x = 0.05
+    for _ in range(5):
+        probe.commands.publish(forward)
+    probe.spin_until(lambda: all(len(m) >= before + 5 for t, m in probe.messages.items()
+                                 if t != "world_markers"))
+    last = probe.messages["ps2"][-1]
+    assert last.radiation_type == Range.INFRARED and last.header.frame_id == "ps2"
+    assert last.max_range == pytest.approx(0.06)
+    stamps = {probe.messages[t][-1].header.stamp.nanosec for t in ("ps0", "ls7", "odom")}
+    assert len(stamps) == 1  # one stamp per step on every topic
+    travelled = probe.messages["ground_truth"][-1].pose.pose.position.x - 0.5
+    assert -0.0275 <= travelled <= -0.0225  # five A1 to the left (start heading 180 degrees)
+    assert probe.messages["/clock"][-1].clock.nanosec > 0
+
+
+def test_reset_changes_environment_and_restarts_odometry(sim_and_probe):
+    sim, probe = sim_and_probe
+    forward = Twist()
+    forward.linear.x = 0.05
+    probe.commands.publish(forward)
+    probe.spin_until(lambda: probe.count("odom") >= 2)
+    future = probe.reset.call_async(ResetEpisode.Request(environment="L", seed=3, episode=1))
+    probe.spin_until(future.done)
+    answer = future.result()
+    assert answer.success and "'L'" in answer.message
+    probe.spin_until(lambda: probe.messages["odom"][-1].header.stamp == answer.stamp)
+    assert probe.messages["odom"][-1].pose.pose.position.x == 0.0
+    assert sim.sim.environment.name == "L"
+    bad = probe.reset.call_async(ResetEpisode.Request(environment="nowhere", seed=0, episode=0))
+    probe.spin_until(bad.done)
+    assert not bad.result().success and "nowhere" in bad.result().message
+    assert sim.sim.environment.name == "L"
+
+
+def test_bad_parameters_are_rejected(sim_and_probe):
+    sim, _ = sim_and_probe
+    for name, value, reason in [
+        ("motor_noise", 1.5, "motor_noise: expected < 1"),
+        ("mode", "fast", "mode: expected one of"),
+        ("rate", 0.0, "rate: expected a number > 0"),
+        ("seed", -1, "seed: expected an integer >= 0"),
+        ("environment", "nowhere", "nowhere"),
+    ]:
+        result = sim.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful and reason in result.reason, (name, result.reason)
+    assert sim.set_parameters([Parameter("noise", value=False)])[0].successful
+
+
+@pytest.mark.parametrize(
+    "sim_and_probe", [{"mode": "realtime", "rate": 50.0, "real_time_factor": 2.0}], indirect=True
+)
+def test_realtime_mode_steps_on_its_own(sim_and_probe):
+    _, probe = sim_and_probe
+    start = probe.count("odom")
+    began = time.monotonic()
+    probe.spin_until(lambda: probe.count("odom") >= start + 20)
+    # 50 steps per simulated second at twice real time: about 100 steps per wall second.
+    assert time.monotonic() - began < 5.0

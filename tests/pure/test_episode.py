@@ -1,0 +1,50 @@
+"""The pure-core episode: homing from odometry, S_max, the shipped genomes."""
+
+import numpy as np
+import pytest
+
+from aem_behavior.episode import HomingMonitor, run_episode
+from aem_behavior.genome import GenomeError
+from aem_behavior.library import builtin_genome, list_genomes, resolve_genome
+from khepera_sim.environment import TWELVE_CONTOURS, load_environment
+from khepera_sim.simulator import KheperaSim
+
+
+def test_homing_needs_an_escape_first():
+    monitor = HomingMonitor(0.1)
+    assert not monitor.update(0.05, 0.0)  # never left: not homed
+    assert not monitor.update(0.1, 0.0)  # on the circle is not beyond it
+    assert not monitor.escaped
+    assert not monitor.update(0.08, 0.07)  # 0.106 m: escaped
+    assert monitor.escaped and not monitor.homed
+    assert monitor.update(0.0, 0.099)
+    with pytest.raises(ValueError, match="home_radius"):
+        HomingMonitor(0.0)
+
+
+def test_an_episode_that_never_escapes_ends_at_s_max():
+    spin = np.ones(72, dtype=np.uint8)  # A2 everywhere
+    result = run_episode(KheperaSim(load_environment("empty")), spin, 0, 0, s_max=150)
+    assert result.length == 150 and set(result.actions) == {2}
+    assert not result.escaped and not result.homed
+    assert result.trace.shape == (151, 3)
+    with pytest.raises(ValueError, match="s_max"):
+        run_episode(KheperaSim(load_environment("empty")), spin, 0, 0, s_max=0)
+
+
+def test_the_wall_following_baseline_homes_in_most_contours():
+    genome = builtin_genome("wall_following")
+    homed = [
+        run_episode(KheperaSim(load_environment(name)), genome, seed=1, episode=0).homed
+        for name in TWELVE_CONTOURS
+    ]
+    assert sum(homed) >= 10
+
+
+def test_shipped_genomes_and_files_resolve(tmp_path):
+    assert "wall_following" in list_genomes()
+    assert np.array_equal(resolve_genome("wall_following"), builtin_genome("wall_following"))
+    with pytest.raises(GenomeError, match="no built-in genome 'nope'; available: wall_following"):
+        resolve_genome("nope")
+    with pytest.raises(GenomeError, match="cannot read"):
+        resolve_genome(tmp_path / "missing.genome")
