@@ -126,3 +126,20 @@ def test_a_stalled_episode_times_out(ros_context, graph_nodes):
         client.run_episode("L", seed=0, episode=0)
     executor.remove_node(driver)
     driver.destroy_node()
+
+
+def test_an_episode_that_never_starts_is_retried_then_fails(ros_context, graph_nodes):
+    executor, nodes = graph_nodes
+    driver = Node("driver", context=ros_context)
+    executor.add_node(driver)
+    client = EpisodeClient(driver, executor, start_timeout=0.5, start_attempts=2)
+    client.wait_for_graph()
+    behavior = nodes[1]
+    behavior.odom_callback = lambda message: None  # frames never complete: it never acts
+    for subscription in list(behavior.subscriptions):
+        if subscription.topic_name == "/odom":
+            behavior.destroy_subscription(subscription)
+    with pytest.raises(GraphError, match="never started: the behaviour did not act in 2"):
+        client.run_episode("L", seed=0, episode=0)
+    executor.remove_node(driver)
+    driver.destroy_node()

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+
 from khepera_sim.environment import (
     TWELVE_CONTOURS,
     Environment,
@@ -19,8 +20,6 @@ from khepera_sim.environment import (
     list_environments,
     load_environment,
 )
-
-from khepera_sim import environment as envmod
 
 SQUARE = "[[200, 200], [800, 200], [800, 800], [200, 800], [200, 200]]"
 EXPECTED = {
@@ -436,7 +435,7 @@ def test_rejects_missing_file(tmp_path: Path) -> None:
 def test_rejects_shipped_name_that_differs_from_stem(tmp_path: Path,
                                                      monkeypatch: pytest.MonkeyPatch) -> None:
     write(tmp_path, valid(name="name: arena"), stem="ring")
-    monkeypatch.setattr(envmod, "_builtin_dir", lambda: tmp_path)
+    monkeypatch.setattr("khepera_sim.environment._builtin_dir", lambda: tmp_path)
     assert list_environments() == ["ring"]
     for arg in ("ring", tmp_path / "ring.yaml"):
         with pytest.raises(EnvironmentFileError) as info:

@@ -82,12 +82,16 @@ class EpisodeClient:
         names: GraphNames | None = None,
         service_timeout: float = 10.0,
         stall_timeout: float = 10.0,
+        start_timeout: float = 3.0,
+        start_attempts: int = 3,
     ) -> None:
         self.node = node
         self.executor = executor
         self.names = names or GraphNames()
         self.service_timeout = service_timeout
         self.stall_timeout = stall_timeout
+        self.start_timeout = start_timeout
+        self.start_attempts = start_attempts
         self._reset = node.create_client(ResetEpisode, "reset_episode")
         self._start = node.create_client(StartEpisode, "start_episode")
         self._store = node.create_client(StoreCase, "store_case")
@@ -138,7 +142,8 @@ class EpisodeClient:
             timeout,
             "the behaviour's action and episode_result topics",
         )
-        for topic in ("cmd_vel", "ps0", "ls7", "odom"):
+        observation_topics = [f"ps{i}" for i in range(8)] + [f"ls{i}" for i in range(8)]
+        for topic in ["cmd_vel", "odom", *observation_topics]:
             self.spin_until(
                 lambda topic=topic: (
                     self.node.count_publishers(topic) > 0
@@ -183,10 +188,7 @@ class EpisodeClient:
         self.set_parameters(self.names.behavior, behavior)
         self.set_parameters(self.names.recognizer, recognizer)
 
-    def run_episode(
-        self, environment: str, seed: int, episode: int, s_max: int = 0
-    ) -> GraphEpisode:
-        """Reset the simulator, arm the behaviour and wait for the episode's end."""
+    def _start_episode(self, environment: str, seed: int, episode: int, s_max: int) -> None:
         reset = self.call(
             self._reset,
             ResetEpisode.Request(environment=environment, seed=seed, episode=episode),
@@ -209,6 +211,34 @@ class EpisodeClient:
         )
         if not start.success:
             raise GraphError(f"the behaviour refused to start: {start.message}")
+
+    def run_episode(
+        self, environment: str, seed: int, episode: int, s_max: int = 0
+    ) -> GraphEpisode:
+        """Reset the simulator, arm the behaviour and wait for the episode's end.
+
+        If the behaviour does not act within `start_timeout` (a first observation lost while
+        a new process's topics were still being matched), the reset is repeated: the same
+        seed and episode give the same episode, under a new stamp.
+        """
+        for attempt in range(1, self.start_attempts + 1):
+            self._start_episode(environment, seed, episode, s_max)
+            started = time.monotonic()
+            while not self._steps and not self._results:
+                if time.monotonic() - started > self.start_timeout:
+                    break
+                self.executor.spin_once(timeout_sec=0.05)
+            if self._steps or self._results:
+                break
+            self.node.get_logger().warning(
+                f"no first action {self.start_timeout:.1f} s after reset "
+                f"(attempt {attempt} of {self.start_attempts}); resetting again"
+            )
+        else:
+            raise GraphError(
+                f"episode {episode} in {environment!r} never started: the behaviour did not "
+                f"act in {self.start_attempts} attempts"
+            )
         self._last_progress = time.monotonic()
         while not self._results:
             if time.monotonic() - self._last_progress > self.stall_timeout:
