@@ -13,14 +13,14 @@ import time
 
 os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from aem_behavior.episode import run_episode  # noqa: E402
-from aem_evolver.experiment import load_experiment  # noqa: E402
-from aem_evolver.fast_evaluator import FastEvaluator  # noqa: E402
-from aem_evolver.operators import random_population  # noqa: E402
-from aem_evolver.trials import run_experiment  # noqa: E402
-from khepera_sim.simulator import KheperaSim  # noqa: E402
+from aem_behavior.episode import run_episode
+from aem_evolver.experiment import load_experiment
+from aem_evolver.fast_evaluator import FastEvaluator
+from aem_evolver.operators import random_population
+from aem_evolver.trials import run_experiment
+from khepera_sim.simulator import KheperaSim
 
 
 def exp3_evaluator(threads: int) -> FastEvaluator:

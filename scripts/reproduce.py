@@ -44,8 +44,10 @@ def run_set(experiment: str, index: int, out: Path, workers: int) -> float:
 
 def table(out: Path) -> str:
     lines = [
-        "| experiment | set | environments | success | GN median | GN quartiles | max f "
-        "| paper |",
+        (
+            "| experiment | set | environments | success | GN median | GN quartiles | max f "
+            "| paper |"
+        ),
         "|---|---:|---|---:|---:|---:|---:|---|",
     ]
     for name in ("exp1", "exp2", "exp3", "exp4"):

@@ -71,7 +71,7 @@ def sim_and_probe(ros_context, request):
 
 
 def test_commands_advance_the_robot_and_every_sensor_publishes(sim_and_probe):
-    sim, probe = sim_and_probe
+    _, probe = sim_and_probe
     probe.spin_until(lambda: probe.count("world_markers") >= 1)  # latched: arrives late too
     before = probe.count("odom")
     forward = Twist()

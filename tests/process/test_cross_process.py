@@ -63,7 +63,7 @@ def test_simulator_process_is_discovered_and_driven(sim_process, ros_context):
     forward.linear.x = 0.05  # 5 mm per 0.1 s control period: A1
     for count in range(1, 11):
         commands.publish(forward)
-        spin_until(executor, lambda: len(poses) >= count, 10.0, "the next odometry")
+        spin_until(executor, lambda count=count: len(poses) >= count, 10.0, "the next odometry")
     travelled = math.hypot(poses[-1].pose.pose.position.x, poses[-1].pose.pose.position.y)
     assert 0.045 < travelled < 0.055  # ten A1 of 5 mm +-10 %
     assert sim_process.poll() is None
@@ -94,7 +94,7 @@ def test_aem_run_records_a_bag_both_readers_agree(tmp_path):
     completed = subprocess.run(
         [str(BIN / "aem"), "run", "--env", "L", "--seed", "1", "--s-max", "400",
          "--record", str(bag), "--plot", str(tmp_path / "trace.png")],
-        capture_output=True, text=True, timeout=120, env=os.environ,
+        capture_output=True, text=True, timeout=120, env=os.environ, check=False,
     )
     assert completed.returncode == 0, completed.stderr
     summary = json.loads(completed.stdout.strip().splitlines()[-1])
@@ -107,7 +107,7 @@ def test_aem_run_records_a_bag_both_readers_agree(tmp_path):
     before = sorted(p.stat().st_size for p in bag.iterdir())
     again = subprocess.run(
         [str(BIN / "aem"), "run", "--env", "L", "--record", str(bag)],
-        capture_output=True, text=True, timeout=120, env=os.environ,
+        capture_output=True, text=True, timeout=120, env=os.environ, check=False,
     )
     assert again.returncode == 2 and "already exists" in again.stderr
     assert sorted(p.stat().st_size for p in bag.iterdir()) == before

@@ -6,6 +6,9 @@ import os
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
 from aem_recognizer.case_base import (
     Case,
     CaseBase,
@@ -14,8 +17,6 @@ from aem_recognizer.case_base import (
     Match,
 )
 from aem_recognizer.chain_code import Padding, chain_code, nearest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 PAPER = (2, 2, 3, 3, 3, 4, 1)  # chain code (1, 2, 1, 0, -1, 1, 1)
 

@@ -4,6 +4,9 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from aem_recognizer.chain_code import (
     ActionError,
     Padding,
@@ -19,8 +22,6 @@ from aem_recognizer.chain_code import (
     parse_actions,
     validate_actions,
 )
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 action_lists = st.lists(st.integers(1, 4), max_size=300)
 vectors = st.lists(st.integers(-20, 20), max_size=12).map(lambda v: np.array(v, float))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from aem_evolver.fitness import EpisodeOutcome, Fitness, fitness
 
 A1, A2, A3, A4 = 1, 2, 3, 4

@@ -10,6 +10,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
+
 from aem_evolver.fitness import Fitness
 from aem_evolver.ga import (
     EvolutionResult,

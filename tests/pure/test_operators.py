@@ -6,6 +6,9 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from aem_evolver.operators import (
     mutate,
     random_population,
@@ -13,8 +16,6 @@ from aem_evolver.operators import (
     uniform_crossover,
     vary,
 )
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 
 def within_binomial(count: int, n: int, p: float, sigmas: float = 5.0) -> bool:

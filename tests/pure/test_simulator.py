@@ -103,7 +103,7 @@ def test_a_wall_stops_the_robot_just_short(tmp_path):
 def test_an_oblique_hit_slides_along_the_wall(tmp_path):
     # Heading 45 degrees up-right, 1 mm from the right wall: the move slides up the wall.
     sim = KheperaSim(box(tmp_path, x=800 - 26, heading=45), QUIET)
-    x0, y0, _ = sim.observation.pose
+    _, y0, _ = sim.observation.pose
     sim.step(A1)
     x, y, _ = sim.observation.pose
     # It stops CONTACT_SKIN short along its path, i.e. skin * cos 45 from the wall ...
@@ -186,5 +186,5 @@ def test_sim_params_are_validated():
         SimParams(motor_noise=1.5)
     with pytest.raises(ValueError, match="robot_radius: expected > 0"):
         SimParams(robot_radius=0.0)
-    with pytest.raises(ValueError, match="noise: expected a bool"):
+    with pytest.raises(TypeError, match="noise: expected a bool"):
         SimParams(noise=1)

@@ -28,13 +28,13 @@ def test_all_free_is_distance_state_seven():
 @pytest.mark.parametrize(
     ("readings", "expected"),
     [
-        (dict(s2=0.010), 3),  # front blocked by S2
-        (dict(s3=0.029), 3),  # ... or by S3
-        (dict(s0=0.020), 5),  # left
-        (dict(s5=0.020), 6),  # right
-        (dict(s0=0.01, s2=0.01, s5=0.01), 0),
-        (dict(s1=0.001, s4=0.001, s6=0.001, s7=0.001), 7),  # unused sensors
-        (dict(s0=0.030), 7),  # exactly 30 mm is not "within"
+        ({"s2": 0.010}, 3),  # front blocked by S2
+        ({"s3": 0.029}, 3),  # ... or by S3
+        ({"s0": 0.020}, 5),  # left
+        ({"s5": 0.020}, 6),  # right
+        ({"s0": 0.01, "s2": 0.01, "s5": 0.01}, 0),
+        ({"s1": 0.001, "s4": 0.001, "s6": 0.001, "s7": 0.001}, 7),  # unused sensors
+        ({"s0": 0.030}, 7),  # exactly 30 mm is not "within"
     ],
 )
 def test_distance_bits(readings, expected):

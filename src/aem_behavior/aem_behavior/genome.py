@@ -11,8 +11,8 @@ File format (``aem-genome 1``), one line per state, comments after ``#``::
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 

@@ -9,7 +9,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from khepera_sim.ros_environment import prepare_ros_environment  # noqa: E402
+from khepera_sim.ros_environment import prepare_ros_environment
 
 prepare_ros_environment()
 

@@ -11,7 +11,7 @@ import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 import yaml
 
@@ -142,7 +142,7 @@ class Graph:
         merged.update(self.overrides.get(node, {}))
         return merged
 
-    def __enter__(self) -> Graph:
+    def __enter__(self) -> Self:
         prepare_ros_environment()
         import rclpy
         from rclpy.node import Node

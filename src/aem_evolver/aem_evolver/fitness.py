@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
 from aem_recognizer.chain_code import (
     PaddingLike,
     as_padding,

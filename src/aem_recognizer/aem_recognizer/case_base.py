@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
 from aem_recognizer.chain_code import (
     ActionsLike,
     Padding,

@@ -205,15 +205,14 @@ class KheperaSimNode(Node):
                 return SetParametersResult(
                     successful=False, reason="mode can only be set at start-up"
                 )
-            elif name in ("rate", "real_time_factor", "home_radius"):
-                if (
-                    isinstance(value, bool)
-                    or not isinstance(value, (int, float))
-                    or not (math.isfinite(value) and value > 0)
-                ):
-                    return SetParametersResult(
-                        successful=False, reason=f"{name}: expected a number > 0, got {value!r}"
-                    )
+            elif name in ("rate", "real_time_factor", "home_radius") and (
+                isinstance(value, bool)
+                or not isinstance(value, (int, float))
+                or not (math.isfinite(value) and value > 0)
+            ):
+                return SetParametersResult(
+                    successful=False, reason=f"{name}: expected a number > 0, got {value!r}"
+                )
         return SetParametersResult(successful=True)
 
     def reset_episode_callback(self, request, response):

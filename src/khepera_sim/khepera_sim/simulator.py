@@ -83,10 +83,10 @@ class SimParams:
             value = getattr(self, field.name)
             if field.name == "noise":
                 if not isinstance(value, bool):
-                    raise ValueError(f"SimParams.noise: expected a bool, got {value!r}")
+                    raise TypeError(f"SimParams.noise: expected a bool, got {value!r}")
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"SimParams.{field.name}: expected a number, got {value!r}")
+                raise TypeError(f"SimParams.{field.name}: expected a number, got {value!r}")
             if not math.isfinite(value) or value < 0:
                 raise ValueError(
                     f"SimParams.{field.name}: expected a finite value >= 0, got {value!r}"
