@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
-import rclpy
 from aem_interfaces.msg import ActionStep, EpisodeResult
 from aem_interfaces.srv import StartEpisode
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Illuminance, Range
@@ -18,7 +16,7 @@ from aem_behavior.episode import HOME_RADIUS, S_MAX, HomingMonitor
 from aem_behavior.genome import GenomeError, genome_action, validate_genome
 from aem_behavior.library import builtin_genome
 from aem_behavior.states import state_index
-from khepera_sim.ros_environment import prepare_ros_environment
+from khepera_sim.ros_environment import spin_node
 from khepera_sim.simulator import SENSOR_COUNT, SimParams, action_twist
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -210,16 +208,5 @@ class BehaviorNode(Node):
         )
 
 
-def main(args=None) -> None:
-    prepare_ros_environment()
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = BehaviorNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+def main(args=None) -> int:
+    return spin_node(BehaviorNode, "aem_behavior_node", args)

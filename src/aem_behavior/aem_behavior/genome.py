@@ -10,13 +10,13 @@ File format (``aem-genome 1``), one line per state, comments after ``#``::
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from aem_behavior.states import STATE_COUNT, describe_state
+from khepera_sim.atomic_file import atomic_write
 
 GENOME_LENGTH = STATE_COUNT
 GENE_VALUES = 4
@@ -68,17 +68,9 @@ def format_genome(genome: np.ndarray, comment: str | None = None) -> str:
 
 def save_genome(path: str | Path, genome: np.ndarray, comment: str | None = None) -> None:
     """Write a genome file atomically (the previous file survives a failed write)."""
-    path = Path(path)
     text = format_genome(genome, comment)
-    temporary = path.with_name(f".{path.name}.tmp")
-    try:
-        with open(temporary, "w", encoding="utf-8") as stream:
-            stream.write(text)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temporary, path)
-    finally:
-        temporary.unlink(missing_ok=True)
+    with atomic_write(path) as stream:
+        stream.write(text)
 
 
 def parse_genome(text: str, source: str = "genome") -> np.ndarray:

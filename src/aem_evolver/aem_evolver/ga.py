@@ -15,13 +15,11 @@ from the generation and the individual's index).
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import dataclasses
 import json
 import math
 import os
-import tempfile
 import zipfile
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -33,6 +31,7 @@ import numpy as np
 
 from aem_evolver.fitness import Fitness
 from aem_evolver.operators import random_population, tournament_select, vary
+from khepera_sim.atomic_file import atomic_write
 
 #: f above which a trial counts as solved (perfect recognition); GN is the first such generation.
 SUCCESS_FITNESS = 2.0
@@ -462,17 +461,8 @@ def save_checkpoint(path: str | os.PathLike[str], state: _RunState) -> None:
         'hall_genomes': np.array([e.genome for e in hall], dtype=np.uint8).reshape(-1, n_genes),
         'hall_fitness': _fitness_array([e.fitness for e in hall]),
     }
-    fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.tmp', dir=path.parent)
-    try:
-        with os.fdopen(fd, 'wb') as stream:
-            np.savez(stream, **arrays)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    with atomic_write(path, binary=True) as stream:
+        np.savez(stream, **arrays)
 
 
 def load_checkpoint(path: str | os.PathLike[str]) -> _RunState:

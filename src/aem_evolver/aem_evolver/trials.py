@@ -33,7 +33,6 @@ start afresh; the files written equal those of an uninterrupted run.
 from __future__ import annotations
 
 import concurrent.futures
-import contextlib
 import csv
 import json
 import math
@@ -41,7 +40,6 @@ import multiprocessing
 import os
 import queue
 import shutil
-import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -60,6 +58,7 @@ from aem_evolver.ga import (
     evolve,
     load_checkpoint,
 )
+from khepera_sim.atomic_file import atomic_write
 from khepera_sim.environment import Environment
 from khepera_sim.noise import mix64
 
@@ -152,18 +151,9 @@ class _TrialJob:
 
 
 def _write_text(path: Path, text: str) -> None:
-    """Write ``text`` atomically (temporary file in the same folder, then os.replace)."""
-    fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.tmp', dir=path.parent)
-    try:
-        with os.fdopen(fd, 'w', encoding='utf-8') as stream:
-            stream.write(text)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    """Write ``text`` atomically (the previous file survives a failure)."""
+    with atomic_write(path) as stream:
+        stream.write(text)
 
 
 def _write_json(path: Path, data: Any) -> None:

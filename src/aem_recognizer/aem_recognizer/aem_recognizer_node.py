@@ -32,14 +32,11 @@ says so when they differ); ``save_cases`` writes the node's padding. ``save_case
 from __future__ import annotations
 
 import os
-import sys
 from collections.abc import Sequence
 
-import rclpy
 from aem_interfaces.msg import ActionStep, EpisodeResult
 from aem_interfaces.srv import CaseBaseFile, Classify, ListCases, StoreCase
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -47,7 +44,7 @@ from std_srvs.srv import Trigger
 
 from aem_recognizer.case_base import CaseBase, CaseBaseError, EmptyCaseBaseError
 from aem_recognizer.chain_code import A1, A4, Padding, as_padding, format_actions
-from khepera_sim.ros_environment import prepare_ros_environment
+from khepera_sim.ros_environment import spin_node
 
 NODE_NAME = 'aem_recognizer_node'
 
@@ -62,7 +59,7 @@ RESULT_QOS = QoSProfile(
 _PADDINGS = ', '.join(repr(p.value) for p in Padding)
 
 
-class RecognizerStartupError(RuntimeError):
+class RecognizerStartupError(ValueError):
     """The node cannot start: a bad parameter value or an unreadable case-base file."""
 
 
@@ -411,23 +408,4 @@ def _describe(error: BaseException) -> str:
 
 
 def main(args=None) -> int:
-    prepare_ros_environment()
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = RecognizerNode()
-        rclpy.spin(node)
-    except RecognizerStartupError as error:
-        rclpy.logging.get_logger(NODE_NAME).fatal(str(error))
-        return 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())
+    return spin_node(RecognizerNode, NODE_NAME, args)

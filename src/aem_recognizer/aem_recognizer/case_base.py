@@ -12,10 +12,8 @@ no harm. `save` replaces the file atomically.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
-import secrets
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,6 +33,7 @@ from aem_recognizer.chain_code import (
     parse_actions,
     validate_actions,
 )
+from khepera_sim.atomic_file import atomic_write
 
 FILE_FORMAT = 'aem-case-base'
 FILE_VERSION = 1
@@ -175,23 +174,10 @@ class CaseBase:
         fsynced, then renamed over `path`. On any failure the previous file is untouched,
         the temporary file is removed and the error (usually OSError) propagates.
         """
-        target = Path(path)
         document = self.to_document()
-        tmp = _create_temp(target)
-        try:
-            with open(tmp, 'w', encoding='utf-8') as stream:
-                json.dump(document, stream, indent=1)
-                stream.write('\n')
-                stream.flush()
-                os.fsync(stream.fileno())
-            if target.exists():
-                os.chmod(tmp, target.stat().st_mode & 0o7777)
-            os.replace(tmp, target)
-        except BaseException:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(tmp)
-            raise
-        _fsync_directory(target.parent)
+        with atomic_write(path) as stream:
+            json.dump(document, stream, indent=1)
+            stream.write('\n')
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> CaseBase:
@@ -288,27 +274,3 @@ def _json_type(value: Any) -> str:
     return f'{kind} {value!r}' if isinstance(value, (str, int, float)) else kind
 
 
-def _create_temp(target: Path) -> Path:
-    """Create a new empty file next to `target` (mode 0666 less the umask) and return it."""
-    while True:
-        tmp = target.with_name(f'.{target.name}.{secrets.token_hex(6)}.tmp')
-        try:
-            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-        except FileExistsError:
-            continue
-        os.close(fd)
-        return tmp
-
-
-def _fsync_directory(directory: Path) -> None:
-    """Make the rename durable where the platform allows it (best effort)."""
-    try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)

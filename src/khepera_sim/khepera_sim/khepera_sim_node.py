@@ -5,13 +5,11 @@ from __future__ import annotations
 import math
 from dataclasses import fields
 
-import rclpy
 from aem_interfaces.srv import ResetEpisode
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Quaternion, Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -20,7 +18,7 @@ from sensor_msgs.msg import Illuminance, Range
 from visualization_msgs.msg import Marker, MarkerArray
 
 from khepera_sim.environment import Environment, EnvironmentFileError, load_environment
-from khepera_sim.ros_environment import prepare_ros_environment
+from khepera_sim.ros_environment import spin_node
 from khepera_sim.simulator import SENSOR_COUNT, KheperaSim, Observation, SimParams
 
 MODES = ("lockstep", "realtime")
@@ -302,16 +300,5 @@ class KheperaSimNode(Node):
         self._trace_publisher.publish(trace)
 
 
-def main(args=None) -> None:
-    prepare_ros_environment()
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = KheperaSimNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+def main(args=None) -> int:
+    return spin_node(KheperaSimNode, "khepera_sim_node", args)

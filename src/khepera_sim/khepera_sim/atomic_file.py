@@ -1,0 +1,62 @@
+"""Write a file so that a failure midway never destroys the previous version."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import secrets
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | os.PathLike[str], binary: bool = False) -> Iterator[IO]:
+    """Yield a stream to a new temporary file beside `path`; on success replace `path`.
+
+    The data is flushed and fsynced, the old file's permissions kept, then the temporary
+    file is renamed over `path` and the directory fsynced. If anything fails (the writer
+    raises, the disk is full, Ctrl-C) the temporary file is removed, the previous file is
+    untouched, and the error propagates.
+    """
+    target = Path(path)
+    temporary = _create_temporary(target)
+    try:
+        mode = "wb" if binary else "w"
+        with open(temporary, mode, encoding=None if binary else "utf-8") as stream:
+            yield stream
+            stream.flush()
+            os.fsync(stream.fileno())
+        if target.exists():
+            os.chmod(temporary, target.stat().st_mode & 0o7777)
+        os.replace(temporary, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(temporary)
+        raise
+    _fsync_directory(target.parent)
+
+
+def _create_temporary(target: Path) -> Path:
+    """Create a new empty file next to `target` (mode 0666 less the umask)."""
+    while True:
+        temporary = target.with_name(f".{target.name}.{secrets.token_hex(6)}.tmp")
+        try:
+            os.close(os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        except FileExistsError:
+            continue
+        return temporary
+
+
+def _fsync_directory(directory: Path) -> None:
+    """Make the rename durable where the platform allows it (best effort)."""
+    try:
+        descriptor = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(descriptor)
+    except OSError:
+        pass
+    finally:
+        os.close(descriptor)
