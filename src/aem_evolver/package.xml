@@ -11,6 +11,12 @@
   <exec_depend>aem_interfaces</exec_depend>
   <exec_depend>khepera_sim</exec_depend>
   <exec_depend>aem_behavior</exec_depend>
+  <exec_depend>aem_recognizer</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
