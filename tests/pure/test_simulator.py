@@ -4,12 +4,12 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from aem_behavior.episode import run_episode
 from aem_behavior.library import builtin_genome
-from khepera_sim.environment import load_environment
+from khepera_sim.environment import list_environments, load_environment
 from khepera_sim.simulator import (
     A1,
     A2,
@@ -124,20 +124,23 @@ def test_general_twist_follows_an_arc(tmp_path):
         sim.step_twist(math.nan, 0.0)
 
 
-@settings(max_examples=60, deadline=None)
+ENVIRONMENTS = {name: load_environment(name) for name in list_environments()}
+
+
+@settings(max_examples=150, deadline=None)
 @given(
-    x=st.floats(0.23, 0.77),
-    y=st.floats(0.23, 0.77),
+    name=st.sampled_from(sorted(ENVIRONMENTS)),
+    x=st.floats(0.15, 0.85),
+    y=st.floats(0.15, 0.85),
     heading=st.floats(-math.pi, math.pi),
     commands=st.lists(
         st.tuples(st.floats(-0.6, 0.6), st.floats(-20.0, 20.0)), min_size=1, max_size=12
     ),
 )
-def test_the_body_never_overlaps_a_wall(x, y, heading, commands):
-    env = load_environment("pillar")
+def test_the_body_never_overlaps_a_wall(name, x, y, heading, commands):
+    env = ENVIRONMENTS[name]
     start = np.array([x, y])
-    if env.wall_distance(start) < 0.026 or not env.contains(start):
-        return
+    assume(env.contains(start) and env.wall_distance(start) >= 0.025)
     sim = KheperaSim(env, SimParams())
     sim._x, sim._y, sim._heading = x, y, heading  # a random pose instead of the start
     for linear, angular in commands:

@@ -16,7 +16,7 @@ from aem_behavior.episode import HOME_RADIUS, S_MAX, HomingMonitor
 from aem_behavior.genome import GenomeError, genome_action, validate_genome
 from aem_behavior.library import builtin_genome
 from aem_behavior.states import state_index
-from khepera_sim.ros_environment import spin_node
+from khepera_sim.ros_environment import check_start_parameters, spin_node
 from khepera_sim.simulator import SENSOR_COUNT, SimParams, action_twist
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -61,7 +61,7 @@ class BehaviorNode(Node):
         self.declare_parameter("home_radius", HOME_RADIUS)
         self.declare_parameter("control_period", 0.1)
         self.add_on_set_parameters_callback(self.parameters_callback)
-        self._genome = validate_genome(self.get_parameter("genome").value, "genome parameter")
+        check_start_parameters(self, self.parameters_callback)
 
         for index in range(SENSOR_COUNT):
             self.create_subscription(
@@ -87,13 +87,14 @@ class BehaviorNode(Node):
         self._s_max = S_MAX
 
     def parameters_callback(self, parameters) -> SetParametersResult:
+        """Validate every change; a new genome is used only if the whole change is valid."""
+        genome = None
         for parameter in parameters:
             if parameter.name == "genome":
                 try:
                     genome = validate_genome(list(parameter.value), "genome parameter")
                 except (GenomeError, TypeError) as error:
                     return SetParametersResult(successful=False, reason=str(error))
-                self._genome = genome
             elif parameter.name == "s_max" and not (
                 isinstance(parameter.value, int) and parameter.value >= 1
             ):
@@ -107,6 +108,8 @@ class BehaviorNode(Node):
                     successful=False,
                     reason=f"{parameter.name}: expected a float > 0, got {parameter.value!r}",
                 )
+        if genome is not None:
+            self._genome = genome
         return SetParametersResult(successful=True)
 
     def start_episode_callback(self, request, response):

@@ -14,16 +14,32 @@ from khepera_sim.ros_environment import prepare_ros_environment
 prepare_ros_environment()
 
 
+def count(text: str) -> int:
+    """An argparse type: an integer >= 0 (seeds, episode indices, limits)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
+    return value
+
+
 def _graph_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--multiprocess", action="store_true", help="run each node in its own process"
     )
     parser.add_argument(
-        "--executor", default="single", choices=("single", "events", "multi"),
+        "--executor",
+        default="single",
+        choices=("single", "events", "multi"),
         help="rclpy executor of the in-process graph (default: single)",
     )
     parser.add_argument(
-        "--param", action="append", default=[], metavar="NODE.NAME=VALUE",
+        "--param",
+        action="append",
+        default=[],
+        metavar="NODE.NAME=VALUE",
         help="override a node parameter (YAML value), e.g. khepera_sim_node.noise=false",
     )
 
@@ -42,16 +58,17 @@ def build_parser() -> argparse.ArgumentParser:
     _graph_arguments(launch)
     launch.add_argument("--duration", type=float, help="stop after this many seconds")
     launch.add_argument(
-        "--with-evolver", action="store_true",
+        "--with-evolver",
+        action="store_true",
         help="add the evolver: it runs the GA of its parameters once the graph is up",
     )
 
     run = commands.add_parser("run", help="run one episode through the graph (lock-step)")
     run.add_argument("--env", required=True, help="environment name or file")
     run.add_argument("--genome", default="wall_following", help="genome name or file")
-    run.add_argument("--seed", type=int, default=0)
-    run.add_argument("--episode", type=int, default=0, help="episode index of the noise stream")
-    run.add_argument("--s-max", type=int, default=0, help="episode length limit (0: node's)")
+    run.add_argument("--seed", type=count, default=0)
+    run.add_argument("--episode", type=count, default=0, help="episode index of the noise stream")
+    run.add_argument("--s-max", type=count, default=0, help="episode length limit (0: node's)")
     run.add_argument("--record", metavar="BAG", type=Path, help="write a rosbag2 (MCAP) bag")
     run.add_argument("--plot", metavar="PNG", type=Path, help="draw the robot's trace")
     _graph_arguments(run)
@@ -59,6 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     train = commands.add_parser("train", help="build a case base: one episode per environment")
     _episode_set_arguments(train)
     train.add_argument("--cases", required=True, type=Path, help="case base file to write")
+    train.add_argument("--force", action="store_true", help="replace an existing case base")
 
     recognize = commands.add_parser("recognize", help="recognise test runs, print confusion")
     _episode_set_arguments(recognize, required=False)
@@ -69,9 +87,6 @@ def build_parser() -> argparse.ArgumentParser:
 
     evolve = commands.add_parser("evolve", help="evolve behaviours for an experiment")
     _evolve_arguments(evolve, default_out=None)
-
-    sense = commands.add_parser("sense", help="a short run printing what the robot sensed")
-    sense.add_argument("--out", type=Path, default=Path("out/sense"))
 
     demo = commands.add_parser(
         "demo", help="the main job: Exp-3, 20 trials on the kernel, best replayed in the graph"
@@ -88,15 +103,17 @@ def _evolve_arguments(
 ) -> None:
     parser.add_argument("--experiment", default="exp3", help="experiment name or file")
     parser.add_argument("--set", type=int, default=1, help="training set, from 1")
-    parser.add_argument("--trials", type=int, default=default_trials, help="0: experiment's")
-    parser.add_argument("--generations", type=int, default=0, help="0: experiment's")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--trials", type=count, default=default_trials, help="0: experiment's")
+    parser.add_argument("--generations", type=count, default=0, help="0: experiment's")
+    parser.add_argument("--seed", type=count, default=0)
     parser.add_argument(
         "--workers", type=int, default=default_workers, help="trials run in parallel processes"
     )
     parser.add_argument("--evaluator", default="fast", choices=("fast", "graph"))
     parser.add_argument(
-        "--replay", default="run", choices=("run", "generation", "none"),
+        "--replay",
+        default="run",
+        choices=("run", "generation", "none"),
         help="replay the best of the run / of every generation through the graph",
     )
     parser.add_argument("--out", type=Path, default=default_out, help="output directory")
@@ -107,12 +124,16 @@ def _evolve_arguments(
 
 def _episode_set_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:
     parser.add_argument(
-        "--env", action="append", default=[], required=required, metavar="NAME[=LABEL]",
+        "--env",
+        action="append",
+        default=[],
+        required=required,
+        metavar="NAME[=LABEL]",
         help="environment (repeat); LABEL is its class, by default its name",
     )
     parser.add_argument("--genome", default="wall_following", help="genome name or file")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--s-max", type=int, default=0)
+    parser.add_argument("--seed", type=count, default=0)
+    parser.add_argument("--s-max", type=count, default=0)
     _graph_arguments(parser)
 
 
@@ -157,6 +178,7 @@ def _client(graph):
     from aem_evolver.episode_client import EpisodeClient
 
     client = EpisodeClient(graph.driver, graph.executor)
+    client.health_check = graph.check_processes
     client.wait_for_graph(timeout=30.0)
     return client
 
@@ -218,8 +240,10 @@ def command_run(args: argparse.Namespace) -> int:
         if recorder is not None:
             # Let the episode's last messages reach the recorder before closing the bag.
             client.spin_until(
-                lambda: recorder.counts.get("/action", 0) >= episode.length
-                and recorder.counts.get("/episode_result", 0) >= 1,
+                lambda: (
+                    recorder.counts.get("/action", 0) >= episode.length
+                    and recorder.counts.get("/episode_result", 0) >= 1
+                ),
                 10.0,
                 "the recorder to receive the whole episode",
             )
@@ -280,6 +304,10 @@ def command_train(args: argparse.Namespace) -> int:
     from aem_behavior.library import resolve_genome
 
     genome = resolve_genome(args.genome)
+    if args.cases.exists() and not args.force:
+        raise FileExistsError(f"case base {args.cases} exists; pass --force to replace it")
+    if not args.cases.parent.is_dir():
+        raise FileNotFoundError(f"case base {args.cases}: folder {args.cases.parent} is missing")
     with _graph(args) as graph:
         client = _client(graph)
         client.set_genome(genome)
@@ -296,15 +324,21 @@ def command_train(args: argparse.Namespace) -> int:
 def command_recognize(args: argparse.Namespace) -> int:
     from aem_recognizer.case_base import CaseBase
 
-    cases = CaseBase.load(args.cases)
+    try:
+        cases = CaseBase.load(args.cases)
+    except OSError as error:
+        raise OSError(f"cannot read case base {args.cases}: {error.strerror or error}") from None
     label_of = {case.environment: case.label for case in cases.cases}
     rows: list[tuple[str, str, str]] = []  # (environment, true label, predicted label)
     if args.bag:
         from aem_bringup.recording import read_action_sequence, read_episode_environment
 
         for bag in args.bag:
-            environment = read_episode_environment(bag)
-            match = cases.classify(read_action_sequence(bag))
+            try:
+                environment = read_episode_environment(bag)
+                match = cases.classify(read_action_sequence(bag))
+            except (OSError, ValueError, RuntimeError) as error:
+                raise ValueError(f"cannot read bag {bag}: {error}") from None
             rows.append((environment, label_of.get(environment, environment), match.label))
     else:
         from aem_behavior.library import resolve_genome
@@ -339,26 +373,31 @@ def confusion_table(rows: Sequence[tuple[str, str, str]]) -> str:
 
 
 def command_evolve(args: argparse.Namespace) -> int:
-    from aem_evolver.aem_evolver_node import EvolverNode, graph_settings
+    from rclpy.parameter import Parameter
+
+    from aem_evolver.aem_evolver_node import EvolverNode
     from aem_evolver.experiment import load_experiment
 
     experiment = load_experiment(args.experiment)
     out = args.out or args.resume or Path("out") / f"{experiment.name}-set{args.set}"
+    resume = args.resume
+    if args.command == "demo" and resume is None and (out / "config.json").is_file():
+        resume = out  # a second ./aem continues (or just re-reports) the first one's run
     parameters = {
-        "experiment": args.experiment, "set": args.set, "trials": args.trials,
-        "generations": args.generations, "seed": args.seed, "workers": args.workers,
-        "evaluator": args.evaluator, "replay": args.replay, "out": str(out),
-        "resume": str(args.resume or ""), "progress": not args.no_progress,
+        "experiment": args.experiment,
+        "set": args.set,
+        "trials": args.trials,
+        "generations": args.generations,
+        "seed": args.seed,
+        "workers": args.workers,
+        "evaluator": args.evaluator,
+        "replay": args.replay,
+        "out": str(out),
+        "resume": str(resume or ""),
+        "progress": not args.no_progress,
     }
     needs_graph = args.evaluator == "graph" or args.replay != "none"
-    sim, behavior, recognizer = graph_settings(experiment)
-    settings = [f"khepera_sim_node.{k}={json.dumps(v)}" for k, v in sim.items()]
-    settings += [f"aem_behavior_node.{k}={json.dumps(v)}" for k, v in behavior.items()]
-    settings += [f"aem_recognizer_node.{k}={json.dumps(v)}" for k, v in recognizer.items()]
-    args.param = settings + args.param
     with _graph(args, nodes=None if needs_graph else ()) as graph:
-        from rclpy.parameter import Parameter
-
         evolver = EvolverNode(
             context=graph.context,
             parameter_overrides=[Parameter(k, value=v) for k, v in parameters.items()],
@@ -370,38 +409,16 @@ def command_evolve(args: argparse.Namespace) -> int:
             graph.executor.remove_node(evolver)
             evolver.destroy_node()
     print((run.out_dir / "summary.md").read_text(encoding="utf-8"))
-    if evolver.reports:
-        verdict = all(report.reproduced for report in evolver.reports)
-        print(f"graph replay reproduced the fast evaluator: {verdict} "
-              f"({len(evolver.reports)} individual(s); {run.out_dir / 'replay.json'})")
     print(f"results in {run.out_dir}")
-    return 0
-
-
-def command_sense(args: argparse.Namespace) -> int:
-    """A short simulated run that prints what the robot sensed and writes its trace."""
-    from aem_behavior.episode import run_episode
-    from aem_behavior.library import builtin_genome
-    from aem_behavior.states import describe_state
-    from khepera_sim.environment import load_environment
-    from khepera_sim.simulator import KheperaSim
-
-    environment = load_environment("L")
-    sim = KheperaSim(environment)
-    result = run_episode(sim, builtin_genome("wall_following"), seed=0, episode=0)
-    sim.reset(seed=0, episode=0)
-    for step, action in enumerate(result.actions[:12]):
-        observation = sim.observation
-        ranges = " ".join(f"{1000 * r:5.1f}" for r in observation.ir_range)
-        print(f"step {step:3d}  IR mm [{ranges}]  {describe_state(result.states[step])} -> A{action}")
-        sim.step(int(action))
-    summary = {
-        "environment": environment.name, "length": result.length, "escaped": result.escaped,
-        "homed": result.homed,
-    }
-    args.out.mkdir(parents=True, exist_ok=True)
-    _plot_trace(environment, result.trace, args.out / "trace.png", summary)
-    print(json.dumps(summary | {"plot": str(args.out / "trace.png")}))
+    if evolver.reports:
+        reproduced = all(report.reproduced for report in evolver.reports)
+        print(
+            f"graph replay of {len(evolver.reports)} individual(s) "
+            f"{'reproduced' if reproduced else 'did NOT reproduce'} the fast evaluator "
+            f"({run.out_dir / 'replay.json'})"
+        )
+        if not reproduced:
+            return 3
     return 0
 
 
@@ -413,7 +430,6 @@ COMMANDS = {
     "recognize": command_recognize,
     "evolve": command_evolve,
     "demo": command_evolve,
-    "sense": command_sense,
 }
 
 

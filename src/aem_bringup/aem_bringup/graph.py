@@ -15,6 +15,7 @@ from typing import Any, Self
 
 import yaml
 
+from aem_evolver.episode_client import GraphError
 from khepera_sim.ros_environment import prepare_ros_environment
 
 EXECUTORS = ("single", "events", "multi")
@@ -138,8 +139,12 @@ class Graph:
         self._params_dir: tempfile.TemporaryDirectory | None = None
 
     def parameters(self, node: str) -> dict[str, Any]:
+        """Config-file values, then overrides; an integer given for a float becomes a float."""
         merged = node_parameters(node)
-        merged.update(self.overrides.get(node, {}))
+        for name, value in self.overrides.get(node, {}).items():
+            default = merged.get(name)
+            is_int = isinstance(value, int) and not isinstance(value, bool)
+            merged[name] = float(value) if isinstance(default, float) and is_int else value
         return merged
 
     def __enter__(self) -> Self:
@@ -163,15 +168,19 @@ class Graph:
         return self
 
     def _create_nodes(self) -> None:
+        from rclpy.exceptions import ParameterException
         from rclpy.parameter import Parameter
 
         for name in self.nodes:
             spec = NODES[name]
             module = importlib.import_module(f"{spec.package}.{spec.module}")
             overrides = [Parameter(k, value=v) for k, v in self.parameters(name).items()]
-            node = getattr(module, spec.class_name)(
-                context=self.context, parameter_overrides=overrides
-            )
+            try:
+                node = getattr(module, spec.class_name)(
+                    context=self.context, parameter_overrides=overrides
+                )
+            except ParameterException as error:  # e.g. a string where a number is declared
+                raise GraphConfigError(f"{name}: {error}") from None
             self.local_nodes.append(node)
             self.executor.add_node(node)
 
@@ -189,7 +198,7 @@ class Graph:
         """Raise if a node process died (the evolver's process ends by itself, with 0)."""
         for process in self.processes:
             if process.poll() not in (None, 0):
-                raise RuntimeError(
+                raise GraphError(
                     f"node process {process.args[0]} exited with code {process.returncode}"
                 )
 

@@ -7,7 +7,6 @@ executor while it waits for the other nodes' services, so it never blocks a call
 from __future__ import annotations
 
 import sys
-from dataclasses import asdict, fields
 from pathlib import Path
 
 import rclpy
@@ -22,17 +21,9 @@ from aem_evolver.graph_evaluator import GraphEvaluator
 from aem_evolver.replay import REPLAY_FILE, ReplayingEvaluator, ReplayReport, replay, write_reports
 from aem_evolver.trials import ExperimentRun, run_experiment, trial_seed
 from khepera_sim.ros_environment import prepare_ros_environment
-from khepera_sim.simulator import SimParams
 
 EVALUATORS = ("fast", "graph")
 REPLAYS = ("run", "generation", "none")
-
-
-def graph_settings(experiment: Experiment) -> tuple[dict, dict, dict]:
-    """The simulator, behaviour and recogniser parameters an experiment fixes."""
-    sim = {field.name: getattr(experiment.sim, field.name) for field in fields(SimParams)}
-    behavior = {"s_max": experiment.s_max, "home_radius": float(experiment.home_radius)}
-    return sim, behavior, {"padding": str(experiment.padding)}
 
 
 class EvolverNode(Node):
@@ -54,6 +45,7 @@ class EvolverNode(Node):
         self.declare_parameter("stall_timeout", 10.0)
         self.add_on_set_parameters_callback(self.parameters_callback)
         self.reports: list[ReplayReport] = []
+        self._replay_path = Path(REPLAY_FILE)
 
     def parameters_callback(self, parameters) -> SetParametersResult:
         for parameter in parameters:
@@ -91,7 +83,6 @@ class EvolverNode(Node):
         if needs_graph:
             client = EpisodeClient(self, executor, stall_timeout=self.value("stall_timeout"))
             client.wait_for_graph(timeout=30.0)
-            client.configure(*graph_settings(experiment))
         seed = self.value("seed")
         trial_of_seed = {trial_seed(seed, t): t for t in range(1, trials + 1)}
 
@@ -113,6 +104,7 @@ class EvolverNode(Node):
         elif replay_mode == "generation":
             factory = replaying_factory
         out = Path(self.value("out"))
+        self._replay_path = out / REPLAY_FILE
         run = run_experiment(
             experiment,
             self.value("set"),
@@ -127,12 +119,12 @@ class EvolverNode(Node):
         )
         if replay_mode == "run" and evaluator == "fast":
             self._replay_best(experiment, run, client)
-        if self.reports:
-            write_reports(run.out_dir / REPLAY_FILE, self.reports)
         return run
 
     def _record(self, report: ReplayReport) -> None:
+        """Keep a replay's verdict: log it and add it to replay.json at once (kill-safe)."""
         self.reports.append(report)
+        write_reports(self._replay_path, [report])
         verdict = "reproduced" if report.reproduced else "DIFFERS: " + "; ".join(report.mismatches)
         self.get_logger().info(
             f"graph replay of trial {report.trial} generation {report.generation} individual "
@@ -169,7 +161,7 @@ def main(args=None) -> None:
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         run = node.run(executor)
-        node.get_logger().info(f"results in {run.out_dir}: {asdict(run)['summary']['success_rate']}")
+        node.get_logger().info(f"results in {run.out_dir}: success rate {run.summary['success_rate']}")
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (GraphError, ValueError, OSError) as error:

@@ -92,6 +92,7 @@ class EpisodeClient:
         self.stall_timeout = stall_timeout
         self.start_timeout = start_timeout
         self.start_attempts = start_attempts
+        self.health_check: Callable[[], None] | None = None
         self._reset = node.create_client(ResetEpisode, "reset_episode")
         self._start = node.create_client(StartEpisode, "start_episode")
         self._store = node.create_client(StoreCase, "store_case")
@@ -119,9 +120,15 @@ class EpisodeClient:
         self._last_progress = time.monotonic()
 
     def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
-        """Spin the executor until `done()`; raise GraphError after `timeout` seconds."""
+        """Spin the executor until `done()`; raise GraphError after `timeout` seconds.
+
+        `health_check`, if set (e.g. the node processes are still alive), runs every turn
+        and raises at once rather than letting a dead node look like a slow one.
+        """
         deadline = time.monotonic() + timeout
         while not done():
+            if self.health_check is not None:
+                self.health_check()
             if time.monotonic() > deadline:
                 raise GraphError(f"timed out after {timeout:.1f} s waiting for {what}")
             self.executor.spin_once(timeout_sec=0.05)

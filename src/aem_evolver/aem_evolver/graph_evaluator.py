@@ -8,7 +8,7 @@ the training runs as cases and classifies the test runs through the recogniser's
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -29,6 +29,20 @@ class GraphEvaluation:
     test: tuple[GraphEpisode, ...]
     predicted: tuple[str, ...]
     fitness: Fitness
+
+
+def graph_settings(
+    sim_params: SimParams, s_max: int, home_radius: float, padding: str
+) -> tuple[dict, dict, dict]:
+    """The simulator, behaviour and recogniser parameters that make the graph run these
+    episodes exactly as the kernel does."""
+    sim = {field.name: getattr(sim_params, field.name) for field in fields(SimParams)}
+    behavior = {
+        "s_max": int(s_max),
+        "home_radius": float(home_radius),
+        "control_period": float(sim_params.control_period),
+    }
+    return sim, behavior, {"padding": str(padding)}
 
 
 def environment_reference(environment: Environment) -> str:
@@ -58,9 +72,8 @@ class GraphEvaluator:
         self.s_max = s_max
         self.padding = padding
         self.retries = retries
-        # Noise, home radius and robot parameters belong to the nodes: they are set from the
-        # same experiment when the graph is started (see aem_bringup.cli).
-        del sim_params, home_radius
+        # The robot, noise and episode settings live in the nodes: make them this run's.
+        client.configure(*graph_settings(sim_params or SimParams(), s_max, home_radius, padding))
 
     def _episode(self, reference: str, episode: int) -> GraphEpisode:
         for attempt in range(self.retries + 1):

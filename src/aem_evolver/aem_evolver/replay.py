@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +19,7 @@ import numpy as np
 from aem_evolver.fast_evaluator import FastEvaluator, IndividualEpisodes
 from aem_evolver.fitness import Fitness
 from aem_evolver.graph_evaluator import GraphEvaluation, GraphEvaluator
+from khepera_sim.atomic_file import atomic_write
 
 REPLAY_FILE = "replay.json"
 
@@ -113,9 +114,31 @@ class ReplayingEvaluator:
 
 
 def write_reports(path: str | os.PathLike[str], reports: list[ReplayReport]) -> None:
-    """Write the replay reports (and whether all reproduced) as JSON."""
+    """Write the replay reports (and whether all reproduced) as JSON, atomically.
+
+    Reports already in the file (a resumed run's earlier part) are kept; a report for the
+    same trial, generation and individual replaces the older one.
+    """
+    merged = {(r.trial, r.generation, r.individual): r for r in [*read_reports(path), *reports]}
+    ordered = [merged[key] for key in sorted(merged)]
     document = {
-        "all_reproduced": all(report.reproduced for report in reports),
-        "replays": [asdict(report) | {"reproduced": report.reproduced} for report in reports],
+        "all_reproduced": all(report.reproduced for report in ordered),
+        "replays": [asdict(report) | {"reproduced": report.reproduced} for report in ordered],
     }
-    Path(path).write_text(json.dumps(document, indent=2) + "\n", encoding="utf-8")
+    with atomic_write(path) as stream:
+        stream.write(json.dumps(document, indent=2) + "\n")
+
+
+def read_reports(path: str | os.PathLike[str]) -> list[ReplayReport]:
+    """The reports of a replay file ([] if there is none)."""
+    if not Path(path).is_file():
+        return []
+    names = {field.name for field in fields(ReplayReport)}
+    document = json.loads(Path(path).read_text(encoding="utf-8"))
+    return [
+        ReplayReport(
+            **{k: v for k, v in entry.items() if k in names}
+            | {"mismatches": tuple(entry["mismatches"])}
+        )
+        for entry in document["replays"]
+    ]

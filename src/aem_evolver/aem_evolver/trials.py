@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from aem_behavior.genome import load_genome, save_genome
+from aem_behavior.genome import save_genome
 from aem_evolver.experiment import Experiment, TrainingSet, load_experiment
 from aem_evolver.fast_evaluator import FastEvaluator
 from aem_evolver.ga import (
@@ -315,8 +315,8 @@ def _prepare_out_dir(out_dir: Path | None, resume_dir: Path | None,
         if not out_dir.is_dir():
             raise NotADirectoryError(f'{out_dir}: exists and is not a folder')
         if (out_dir / 'config.json').exists() or any(out_dir.glob('trial-*')):
-            raise FileExistsError(f'{out_dir}: already holds a run; pass resume_dir to '
-                                  'continue it, or choose another out_dir')
+            raise FileExistsError(f'{out_dir}: already holds a run; continue it with '
+                                  '--resume (resume_dir), or choose another --out')
     out_dir.mkdir(parents=True, exist_ok=True)
     _write_json(out_dir / 'config.json', config)
     return out_dir
@@ -600,8 +600,3 @@ def write_traces_figure(path: str | os.PathLike[str], experiment: Experiment,
                     'red: training run, blue: test run', fontsize=9)
     figure.tight_layout()
     figure.savefig(path, dpi=100)
-
-
-def load_best_genome(run_dir: str | os.PathLike[str], trial: int) -> np.ndarray:
-    """Read the ``best.genome`` of trial ``trial`` of a run folder."""
-    return load_genome(Path(run_dir) / trial_dir_name(trial) / GENOME_FILE)

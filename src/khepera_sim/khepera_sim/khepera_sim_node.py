@@ -18,7 +18,7 @@ from sensor_msgs.msg import Illuminance, Range
 from visualization_msgs.msg import Marker, MarkerArray
 
 from khepera_sim.environment import Environment, EnvironmentFileError, load_environment
-from khepera_sim.ros_environment import spin_node
+from khepera_sim.ros_environment import check_start_parameters, spin_node
 from khepera_sim.simulator import SENSOR_COUNT, KheperaSim, Observation, SimParams
 
 MODES = ("lockstep", "realtime")
@@ -138,6 +138,7 @@ class KheperaSimNode(Node):
         )
         self._pending_environment: Environment | None = None
         self.add_on_set_parameters_callback(self.parameters_callback)
+        check_start_parameters(self, self.parameters_callback)
 
         self._range_publishers = [
             self.create_publisher(Range, f"ps{i}", SENSOR_QOS) for i in range(SENSOR_COUNT)

@@ -13,9 +13,23 @@ def prepare_ros_environment() -> None:
     Both are defaults only: a user on a real robot network or a full ROS install keeps
     whatever they exported.
     """
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    # An empty value counts as unset: ROS would read it as SUBNET.
+    if not os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     if not os.environ.get("AMENT_PREFIX_PATH"):
         os.environ["AMENT_PREFIX_PATH"] = sys.prefix
+
+
+def check_start_parameters(node, callback) -> None:
+    """Run a node's on-set validation on the values it started with (overrides, files).
+
+    rclpy calls on-set callbacks only for later changes; without this a bad value given at
+    start-up would be used unchecked. Raises ValueError with the callback's reason.
+    """
+    parameters = list(node.get_parameters_by_prefix("").values())
+    result = callback(parameters)
+    if not result.successful:
+        raise ValueError(f"{node.get_name()}: {result.reason}")
 
 
 def spin_node(make_node: Callable[[], object], name: str, args=None) -> int:

@@ -1,0 +1,83 @@
+"""The `aem` command as a user runs it: train, recognise (live and from bags), envs, evolve."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from aem_recognizer.case_base import CaseBase
+
+AEM = str(Path(sys.executable).parent / "aem")
+
+
+def aem(*args, timeout=300):
+    return subprocess.run(
+        [AEM, *map(str, args)], capture_output=True, text=True, timeout=timeout,
+        env=os.environ, check=False,
+    )
+
+
+def test_train_then_recognise_live_and_from_bags(tmp_path):
+    cases = tmp_path / "cases.json"
+    envs = ["--env", "small-empty", "--env", "L=ell"]
+    trained = aem("train", *envs, "--seed", 2, "--cases", cases)
+    assert trained.returncode == 0, trained.stderr
+    assert "case base of 2 cases written" in trained.stdout
+    assert [(c.label, c.environment) for c in CaseBase.load(cases).cases] == [
+        ("small-empty", "small-empty"), ("ell", "L"),
+    ]
+    # The training runs again are recognised perfectly (same seed and episode indices).
+    live = aem("recognize", *envs, "--seed", 2, "--cases", cases)
+    assert live.returncode == 0, live.stderr
+    assert "true \\ predicted" in live.stdout and "recognised" in live.stdout
+    bag = tmp_path / "run"
+    run = aem("run", "--env", "L", "--seed", 2, "--episode", 2, "--record", bag)
+    assert run.returncode == 0, run.stderr
+    offline = aem("recognize", "--cases", cases, "--bag", bag)
+    assert offline.returncode == 0, offline.stderr
+    # episode 2 of seed 2 in L is exactly the stored training run of L: recognised.
+    assert "recognised 1 of 1" in offline.stdout
+    refused = aem("train", *envs, "--cases", cases)
+    assert refused.returncode == 2 and "--force" in refused.stderr
+    assert len(CaseBase.load(cases).cases) == 2
+
+
+def test_bad_input_is_reported_without_a_traceback(tmp_path):
+    corrupt = tmp_path / "cases.json"
+    corrupt.write_text('{"format": "aem-case-base", "version": 1, "cases": [')
+    for args, message in [
+        (("run", "--env", "nowhere"), "unknown built-in environment"),
+        (("run", "--env", "L", "--seed", "-1"), "expected an integer >= 0"),
+        (("run", "--env", "L", "--genome", tmp_path / "none.genome"), "cannot read genome"),
+        (("run", "--env", "L", "--param", "khepera_sim_node.mode=x"), "mode: expected one of"),
+        (("recognize", "--cases", corrupt, "--bag", tmp_path), "truncated"),
+        (("evolve", "--experiment", tmp_path / "none.yaml"), "none.yaml"),
+    ]:
+        result = aem(*args)
+        assert result.returncode == 2, (args, result.stderr)
+        assert message in result.stderr and "Traceback" not in result.stderr, result.stderr
+
+
+def test_envs_lists_and_draws(tmp_path):
+    listed = aem("envs", "--draw", tmp_path)
+    assert listed.returncode == 0, listed.stderr
+    assert "invT-1-lamp" in listed.stdout and "1 lamp(s)" in listed.stdout
+    assert (tmp_path / "overview.png").stat().st_size > 50_000
+    assert (tmp_path / "L.png").is_file()
+
+
+def test_evolve_writes_every_output_and_replays_in_the_graph(tmp_path):
+    out = tmp_path / "run"
+    result = aem("evolve", "--experiment", "exp1", "--trials", 2, "--generations", 3,
+                 "--out", out, "--no-progress")
+    assert result.returncode == 0, result.stderr
+    assert "reproduced the fast evaluator" in result.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert {"trials", "success_rate", "gn_median", "gn_quartiles", "max_fitness"} <= set(summary)
+    assert len(summary["trials"]) == 2
+    assert all({"seed", "gn", "max_fitness", "success"} <= set(t) for t in summary["trials"])
+    for name in ("config.json", "summary.md", "fitness.png", "traces.png", "replay.json",
+                 "trial-01/logbook.csv", "trial-01/checkpoint.npz", "trial-02/best.genome"):
+        assert (out / name).is_file(), name
+    assert json.loads((out / "replay.json").read_text())["all_reproduced"] is True
