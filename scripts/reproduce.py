@@ -4,8 +4,8 @@ Usage: .venv/bin/python scripts/reproduce.py [--out out/reproduction] [--workers
        .venv/bin/python scripts/reproduce.py --table-only   # rebuild docs/reproduction.md
 
 Runs `aem evolve` for every set of exp1..exp4 (fast evaluator, no graph replay), then
-writes docs/reproduction.md (the table the README shows) and copies each run's trace and
-fitness figures to docs/figures/. A run already finished in --out is kept (resumable).
+writes docs/reproduction.md and the table between the README's reproduction markers, and
+copies each run's trace and fitness figures to docs/figures/. A run already finished in --out is kept (resumable).
 """
 
 from __future__ import annotations
@@ -93,6 +93,10 @@ def main() -> None:
         "f exceeds 2, over the successful trials.\n\n" + table(args.out) + "\n"
     )
     (ROOT / "docs" / "reproduction.md").write_text(text)
+    readme = ROOT / "README.md"
+    start, end = "<!-- reproduction:start -->", "<!-- reproduction:end -->"
+    head, rest = readme.read_text().split(start, 1)
+    readme.write_text(f"{head}{start}\n{table(args.out)}\n{end}{rest.split(end, 1)[1]}")
     print(text)
 
 
