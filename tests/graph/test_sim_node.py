@@ -1,5 +1,6 @@
 """The simulator node in-process: commands in, sensors out, reset, modes, bad parameters."""
 
+import itertools
 import time
 
 import pytest
@@ -129,7 +130,8 @@ def test_bad_parameters_are_rejected(sim_and_probe):
 def test_realtime_mode_steps_on_its_own(sim_and_probe):
     _, probe = sim_and_probe
     start = probe.count("odom")
-    began = time.monotonic()
-    probe.spin_until(lambda: probe.count("odom") >= start + 20)
-    # 50 steps per simulated second at twice real time: about 100 steps per wall second.
-    assert time.monotonic() - began < 5.0
+    probe.spin_until(lambda: probe.count("odom") >= start + 20)  # no command was sent
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+              for m in probe.messages["odom"][start:]]
+    # 50 steps per simulated second: consecutive observations are 20 ms of sim time apart.
+    assert {b - a for a, b in itertools.pairwise(stamps)} == {20_000_000}

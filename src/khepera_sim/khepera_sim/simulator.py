@@ -169,10 +169,6 @@ class KheperaSim:
         return self._observation
 
     @property
-    def step_count(self) -> int:
-        return self._step
-
-    @property
     def observation(self) -> Observation:
         return self._observation
 
