@@ -27,16 +27,14 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-from collections.abc import Hashable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from aem_evolver.ga import GAParams
 from aem_recognizer.chain_code import Padding
+from khepera_sim.data_file import DataFileError, describe_value, load_yaml
 from khepera_sim.environment import Environment, EnvironmentFileError, load_environment
 from khepera_sim.simulator import SimParams
 
@@ -55,18 +53,8 @@ _GA_FIELDS = {field.name: field.type for field in dataclasses.fields(GAParams)}
 _SIM_FIELDS = {field.name: field.type for field in dataclasses.fields(SimParams)}
 
 
-class ExperimentFileError(ValueError):
+class ExperimentFileError(DataFileError):
     """An experiment file is unreadable or invalid; says which file, field and why."""
-
-    def __init__(self, file: str, field: str, problem: str) -> None:
-        self.file = file
-        self.field = field
-        self.problem = problem
-        where = f'{file}: {field}' if field else file
-        super().__init__(f'{where}: {problem}')
-
-    def __reduce__(self) -> tuple[Any, ...]:
-        return (type(self), (self.file, self.field, self.problem))
 
 
 @dataclass(frozen=True)
@@ -125,32 +113,6 @@ class Experiment:
 # ---------------------------------------------------------------------------- parsing
 
 
-def _describe(value: Any) -> str:
-    if value is None:
-        return 'null'
-    kinds = {bool: 'boolean', int: 'integer', float: 'number', str: 'string', list: 'list',
-             dict: 'mapping'}
-    text = repr(value)
-    if len(text) > 40:
-        text = text[:37] + '...'
-    return f'{kinds.get(type(value), type(value).__name__)} {text}'
-
-
-class _StrictLoader(yaml.SafeLoader):
-    """SafeLoader that refuses duplicate mapping keys."""
-
-    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
-        seen: set[Any] = set()
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)
-            if isinstance(key, Hashable) and key in seen:
-                raise yaml.constructor.ConstructorError(
-                    'while constructing a mapping', node.start_mark,
-                    f'found duplicate key {key!r}', key_node.start_mark)
-            seen.add(key)
-        return super().construct_mapping(node, deep=deep)
-
-
 def _is_int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
@@ -176,7 +138,7 @@ class _Parser:
         allowed = ', '.join(keys)
         if not isinstance(value, dict):
             raise self.fail(where, f'expected a mapping with keys {allowed}, '
-                            f'got {_describe(value)}')
+                            f'got {describe_value(value)}')
         prefix = f'{field}.' if field else ''
         for key in value:
             if key not in keys:
@@ -190,22 +152,22 @@ class _Parser:
     def text(self, value: Any, field: str, allow_empty: bool = False) -> str:
         if not isinstance(value, str) or (not allow_empty and not value.strip()):
             kind = 'a string' if allow_empty else 'a non-empty string'
-            raise self.fail(field, f'expected {kind}, got {_describe(value)}')
+            raise self.fail(field, f'expected {kind}, got {describe_value(value)}')
         return value
 
     def integer(self, value: Any, field: str, low: int) -> int:
         if not _is_int(value) or value < low:
-            raise self.fail(field, f'expected an integer >= {low}, got {_describe(value)}')
+            raise self.fail(field, f'expected an integer >= {low}, got {describe_value(value)}')
         return int(value)
 
     def number(self, value: Any, field: str) -> float:
         if not _is_number(value):
-            raise self.fail(field, f'expected a number, got {_describe(value)}')
+            raise self.fail(field, f'expected a number, got {describe_value(value)}')
         return float(value)
 
     def boolean(self, value: Any, field: str) -> bool:
         if not isinstance(value, bool):
-            raise self.fail(field, f'expected true or false, got {_describe(value)}')
+            raise self.fail(field, f'expected true or false, got {describe_value(value)}')
         return value
 
     def build(self, doc: Any, expected_name: str | None) -> Experiment:
@@ -231,7 +193,7 @@ class _Parser:
         choices = [p.value for p in Padding]
         if not isinstance(value, str) or value not in choices:
             raise self.fail('padding', f'expected one of {", ".join(choices)}, '
-                            f'got {_describe(value)}')
+                            f'got {describe_value(value)}')
         return Padding(value)
 
     def episode(self, value: Any) -> dict[str, Any]:
@@ -252,7 +214,7 @@ class _Parser:
             if key.endswith('_rate'):
                 values[key] = self.number(item, field)
             elif not _is_int(item):
-                raise self.fail(field, f'expected an integer, got {_describe(item)}')
+                raise self.fail(field, f'expected an integer, got {describe_value(item)}')
             else:
                 values[key] = item
         for key, fixed in (('n_genes', GENOME_GENES), ('n_alleles', GENOME_ALLELES)):
@@ -288,7 +250,7 @@ class _Parser:
     def sets(self, value: Any, robot_radius: float) -> tuple[TrainingSet, ...]:
         if not isinstance(value, list) or not value:
             raise self.fail('sets', f'expected a non-empty list of training sets, '
-                            f'got {_describe(value)}')
+                            f'got {describe_value(value)}')
         return tuple(self.training_set(item, i, robot_radius) for i, item in enumerate(value))
 
     def environment(self, value: Any, field: str, robot_radius: float) -> tuple[str, str]:
@@ -316,7 +278,7 @@ class _Parser:
         envs = item['environments']
         if not isinstance(envs, list) or not envs:
             raise self.fail(f'{field}.environments', f'expected a non-empty list of '
-                            f'environment names or paths, got {_describe(envs)}')
+                            f'environment names or paths, got {describe_value(envs)}')
         loaded = [self.environment(env, f'{field}.environments[{j}]', robot_radius)
                   for j, env in enumerate(envs)]
         specs = tuple(spec for spec, _ in loaded)
@@ -330,7 +292,7 @@ class _Parser:
             classes = item['classes']
             if not isinstance(classes, list):
                 raise self.fail(f'{field}.classes', f'expected a list of class labels, one per '
-                                f'environment, got {_describe(classes)}')
+                                f'environment, got {describe_value(classes)}')
             if len(classes) != len(specs):
                 raise self.fail(f'{field}.classes', f'expected one class per environment '
                                 f'({len(specs)} in set {i + 1}), got {len(classes)}')
@@ -362,13 +324,7 @@ def parse_experiment(text: str, source: str = '<string>', base_dir: str | Path |
     Relative environment paths are taken relative to ``base_dir`` (default: the current
     directory).
     """
-    try:
-        doc = yaml.load(text, Loader=_StrictLoader)
-    except yaml.YAMLError as error:
-        mark = getattr(error, 'problem_mark', None)
-        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
-        problem = getattr(error, 'problem', None) or str(error)
-        raise ExperimentFileError(source, '', f'invalid YAML{where}: {problem}') from None
+    doc = load_yaml(text, source, ExperimentFileError)
     base = Path(base_dir) if base_dir is not None else None
     return _Parser(source, base).build(doc, expected_name)
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Hashable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from importlib import resources
@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
+
+from khepera_sim.data_file import DataFileError, describe_value, load_yaml
 
 DEFAULT_ROBOT_RADIUS = 0.025
 """Robot body radius (m) used to check the start pose, the paper's 25 mm."""
@@ -57,18 +58,8 @@ _Point = tuple[float, float]
 _ExactPoint = tuple[Fraction, Fraction]
 
 
-class EnvironmentFileError(ValueError):
+class EnvironmentFileError(DataFileError):
     """An environment file is unreadable or invalid; says which file, field and why."""
-
-    def __init__(self, file: str, field: str, problem: str) -> None:
-        self.file = file
-        self.field = field
-        self.problem = problem
-        where = f"{file}: {field}" if field else file
-        super().__init__(f"{where}: {problem}")
-
-    def __reduce__(self) -> tuple[Any, ...]:
-        return (type(self), (self.file, self.field, self.problem))
 
 
 def _readonly(array: Any, shape_tail: tuple[int, ...], what: str) -> np.ndarray:
@@ -271,32 +262,6 @@ def _wrap(angle: float) -> float:
 # ---------------------------------------------------------------------------- parsing
 
 
-def _describe(value: Any) -> str:
-    kinds = {bool: "boolean", int: "integer", float: "number", str: "string",
-             list: "list", dict: "mapping", type(None): "null"}
-    kind = kinds.get(type(value), type(value).__name__)
-    if value is None:
-        return "null"
-    text = repr(value)
-    return f"{kind} {text if len(text) <= 40 else text[:37] + '...'}"
-
-
-class _StrictLoader(yaml.SafeLoader):
-    """SafeLoader that rejects duplicate mapping keys."""
-
-    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
-        seen: set[Any] = set()
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)
-            if isinstance(key, Hashable):
-                if key in seen:
-                    raise yaml.constructor.ConstructorError(
-                        "while constructing a mapping", node.start_mark,
-                        f"found duplicate key {key!r}", key_node.start_mark)
-                seen.add(key)
-        return super().construct_mapping(node, deep=deep)
-
-
 class _Parser:
     """Checks one parsed document and builds an Environment, failing with file and field."""
 
@@ -311,7 +276,7 @@ class _Parser:
         allowed = ", ".join(keys)
         if not isinstance(value, dict):
             raise self.fail(where, f"expected a mapping with keys {allowed}, "
-                            f"got {_describe(value)}")
+                            f"got {describe_value(value)}")
         prefix = f"{field}." if field else ""
         for key in value:
             if key not in keys:
@@ -324,13 +289,13 @@ class _Parser:
 
     def number(self, value: Any, field: str, what: str = "a number") -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(field, f"expected {what}, got {_describe(value)}")
+            raise self.fail(field, f"expected {what}, got {describe_value(value)}")
         try:
             out = float(value)
         except OverflowError:
             out = math.inf
         if not math.isfinite(out):
-            raise self.fail(field, f"expected {what}, got {_describe(value)}")
+            raise self.fail(field, f"expected {what}, got {describe_value(value)}")
         return out
 
     def positive(self, value: Any, field: str, unit: str) -> float:
@@ -341,7 +306,7 @@ class _Parser:
 
     def point(self, value: Any, field: str) -> _Point:
         if not isinstance(value, list) or len(value) != 2:
-            raise self.fail(field, f"expected a point [x, y] in mm, got {_describe(value)}")
+            raise self.fail(field, f"expected a point [x, y] in mm, got {describe_value(value)}")
         x = self.number(value[0], f"{field}[0]", "a number (mm)")
         y = self.number(value[1], f"{field}[1]", "a number (mm)")
         return (x, y)
@@ -350,7 +315,7 @@ class _Parser:
         """Check a closed, simple contour; return its vertices without the closing repeat."""
         if not isinstance(value, list) or not value:
             raise self.fail(field, "expected a closed contour: a list of [x, y] points (mm) "
-                            f"whose last point repeats the first, got {_describe(value)}")
+                            f"whose last point repeats the first, got {describe_value(value)}")
         points = [self.point(p, f"{field}[{i}]") for i, p in enumerate(value)]
         if points[-1] != points[0]:
             raise self.fail(field, f"contour is not closed: the last vertex {list(points[-1])} "
@@ -378,27 +343,27 @@ class _Parser:
         top = self.mapping(doc, "", _TOP_KEYS)
         name = top["name"]
         if not isinstance(name, str) or not name.strip():
-            raise self.fail("name", f"expected a non-empty string, got {_describe(name)}")
+            raise self.fail("name", f"expected a non-empty string, got {describe_value(name)}")
         if expected_name is not None and name != expected_name:
             raise self.fail("name", f"expected {expected_name!r} (the file stem of a shipped "
                             f"environment), got {name!r}")
         description = top.get("description", "")
         if not isinstance(description, str):
-            raise self.fail("description", f"expected a string, got {_describe(description)}")
+            raise self.fail("description", f"expected a string, got {describe_value(description)}")
 
         walls = self.mapping(top["walls"], "walls", _WALL_KEYS)
         outer = self.contour(walls["outer"], "walls.outer")
         raw_obstacles = walls.get("obstacles", [])
         if not isinstance(raw_obstacles, list):
             raise self.fail("walls.obstacles", "expected a list of closed contours, got "
-                            f"{_describe(raw_obstacles)}")
+                            f"{describe_value(raw_obstacles)}")
         obstacles = [self.contour(ob, f"walls.obstacles[{i}]")
                      for i, ob in enumerate(raw_obstacles)]
         self.check_obstacles(outer, obstacles)
 
         raw_lamps = top.get("lamps", [])
         if not isinstance(raw_lamps, list):
-            raise self.fail("lamps", f"expected a list of lamps, got {_describe(raw_lamps)}")
+            raise self.fail("lamps", f"expected a list of lamps, got {describe_value(raw_lamps)}")
         lamps = [self.lamp(lamp, f"lamps[{i}]", outer, obstacles)
                  for i, lamp in enumerate(raw_lamps)]
 
@@ -520,13 +485,7 @@ def parse_environment(text: str, source: str = "<string>", *,
                       expected_name: str | None = None,
                       robot_radius: float = DEFAULT_ROBOT_RADIUS) -> Environment:
     """Parse and validate the YAML text of an environment file (see load_environment)."""
-    try:
-        doc = yaml.load(text, Loader=_StrictLoader)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(err, "problem", None) or str(err)
-        raise EnvironmentFileError(source, "", f"invalid YAML{where}: {problem}") from None
+    doc = load_yaml(text, source, EnvironmentFileError)
     return _Parser(source).build(doc, expected_name, robot_radius)
 
 

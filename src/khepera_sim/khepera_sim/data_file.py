@@ -1,0 +1,64 @@
+"""What every strict YAML data-file loader of the workspace shares (environments, experiments).
+
+One error type that names the file, the field and the problem; one description of a bad
+value for those messages; one YAML loader that refuses duplicate keys.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable
+from typing import Any
+
+import yaml
+
+
+class DataFileError(ValueError):
+    """A data file is unreadable or invalid; says which file, field and why."""
+
+    def __init__(self, file: str, field: str, problem: str) -> None:
+        self.file = file
+        self.field = field
+        self.problem = problem
+        where = f"{file}: {field}" if field else file
+        super().__init__(f"{where}: {problem}")
+
+    def __reduce__(self) -> tuple[Any, ...]:  # picklable, for worker processes
+        return (type(self), (self.file, self.field, self.problem))
+
+
+def describe_value(value: Any) -> str:
+    """A value's kind and (shortened) repr, for 'expected ..., got ...' messages."""
+    if value is None:
+        return "null"
+    kinds = {bool: "boolean", int: "integer", float: "number", str: "string",
+             list: "list", dict: "mapping"}
+    text = repr(value)
+    if len(text) > 40:
+        text = text[:37] + "..."
+    return f"{kinds.get(type(value), type(value).__name__)} {text}"
+
+
+class StrictLoader(yaml.SafeLoader):
+    """SafeLoader that refuses duplicate mapping keys."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if isinstance(key, Hashable) and key in seen:
+                raise yaml.constructor.ConstructorError(
+                    "while constructing a mapping", node.start_mark,
+                    f"found duplicate key {key!r}", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+def load_yaml(text: str, source: str, error: type[DataFileError]) -> Any:
+    """Parse YAML text strictly; a syntax error becomes `error` with its line and column."""
+    try:
+        return yaml.load(text, Loader=StrictLoader)
+    except yaml.YAMLError as problem:
+        mark = getattr(problem, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        reason = getattr(problem, "problem", None) or str(problem)
+        raise error(source, "", f"invalid YAML{where}: {reason}") from None
