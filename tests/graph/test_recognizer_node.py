@@ -42,7 +42,7 @@ class Graph:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
 
-        from aem_recognizer.aem_recognizer_node import ACTION_QOS, RESULT_QOS
+        from khepera_sim.graph_qos import ACTION_QOS, STREAM_QOS
 
         self.executor = SingleThreadedExecutor(context=context)
         self.node = RecognizerNode(context=context, **node_kwargs)
@@ -51,7 +51,7 @@ class Graph:
         self.executor.add_node(self.client)
         self.action_pub = self.client.create_publisher(ActionStep, 'action', ACTION_QOS)
         self.result_pub = self.client.create_publisher(
-            EpisodeResult, 'episode_result', RESULT_QOS)
+            EpisodeResult, 'episode_result', STREAM_QOS)
         self._clients = {}
 
     def close(self) -> None:

@@ -9,18 +9,16 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Illuminance, Range
 
 from aem_behavior.episode import HOME_RADIUS, S_MAX, HomingMonitor
 from aem_behavior.genome import GenomeError, genome_action, validate_genome
 from aem_behavior.library import builtin_genome
 from aem_behavior.states import state_index
+from khepera_sim.graph_qos import ACTION_QOS, STREAM_QOS
 from khepera_sim.ros_environment import check_start_parameters, spin_node
-from khepera_sim.simulator import SENSOR_COUNT, SimParams, action_twist
+from khepera_sim.simulator import SENSOR_COUNT, action_twist
 
-RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-ACTION_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 FRAME_SLOTS = 2 * SENSOR_COUNT + 1  # ps0..7, ls0..7, odom
 ODOM_SLOT = 2 * SENSOR_COUNT
 MAX_PENDING_FRAMES = 16  # frames kept while idle or waiting for a late topic
@@ -64,16 +62,14 @@ class BehaviorNode(Node):
         check_start_parameters(self, self.parameters_callback)
 
         for index in range(SENSOR_COUNT):
+            self.create_subscription(Range, f"ps{index}", self._range_callback(index), STREAM_QOS)
             self.create_subscription(
-                Range, f"ps{index}", self._range_callback(index), RELIABLE
+                Illuminance, f"ls{index}", self._light_callback(index), STREAM_QOS
             )
-            self.create_subscription(
-                Illuminance, f"ls{index}", self._light_callback(index), RELIABLE
-            )
-        self.create_subscription(Odometry, "odom", self.odom_callback, RELIABLE)
-        self._cmd_publisher = self.create_publisher(Twist, "cmd_vel", RELIABLE)
+        self.create_subscription(Odometry, "odom", self.odom_callback, STREAM_QOS)
+        self._cmd_publisher = self.create_publisher(Twist, "cmd_vel", STREAM_QOS)
         self._action_publisher = self.create_publisher(ActionStep, "action", ACTION_QOS)
-        self._result_publisher = self.create_publisher(EpisodeResult, "episode_result", RELIABLE)
+        self._result_publisher = self.create_publisher(EpisodeResult, "episode_result", STREAM_QOS)
         self.create_service(StartEpisode, "start_episode", self.start_episode_callback)
 
         self._frames: dict[int, SensorFrame] = {}
@@ -99,7 +95,8 @@ class BehaviorNode(Node):
                 isinstance(parameter.value, int) and parameter.value >= 1
             ):
                 return SetParametersResult(
-                    successful=False, reason=f"s_max: expected an integer >= 1, got {parameter.value!r}"
+                    successful=False,
+                    reason=f"s_max: expected an integer >= 1, got {parameter.value!r}",
                 )
             elif parameter.name in ("home_radius", "control_period") and not (
                 isinstance(parameter.value, float) and parameter.value > 0
@@ -184,9 +181,7 @@ class BehaviorNode(Node):
         )
         step.header.stamp.sec, step.header.stamp.nanosec = divmod(key, 1_000_000_000)
         self._action_publisher.publish(step)
-        linear, angular = action_twist(
-            action, SimParams(control_period=self.get_parameter("control_period").value)
-        )
+        linear, angular = action_twist(action, self.get_parameter("control_period").value)
         twist = Twist()
         twist.linear.x, twist.angular.z = linear, angular
         self._cmd_publisher.publish(twist)

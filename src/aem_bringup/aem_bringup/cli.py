@@ -264,10 +264,10 @@ class _TraceCollector:
     def __init__(self, node) -> None:
         from nav_msgs.msg import Odometry
 
-        from aem_evolver.episode_client import RELIABLE
+        from khepera_sim.graph_qos import STREAM_QOS
 
         self._poses: list[tuple[float, float, float]] = []
-        node.create_subscription(Odometry, "ground_truth", self.callback, RELIABLE)
+        node.create_subscription(Odometry, "ground_truth", self.callback, STREAM_QOS)
 
     def callback(self, message) -> None:
         import math

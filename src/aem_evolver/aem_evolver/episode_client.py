@@ -18,11 +18,9 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import Executor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
-RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-ACTION_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+from khepera_sim.graph_qos import ACTION_QOS, STREAM_QOS
 
 
 def parameter_value(value: object) -> ParameterValue:
@@ -109,7 +107,7 @@ class EpisodeClient:
         self._steps: list[ActionStep] = []
         self._last_progress = time.monotonic()
         self._result_sub = node.create_subscription(
-            EpisodeResult, "episode_result", self._results.append, RELIABLE
+            EpisodeResult, "episode_result", self._results.append, STREAM_QOS
         )
         self._action_sub = node.create_subscription(
             ActionStep, "action", self.action_callback, ACTION_QOS

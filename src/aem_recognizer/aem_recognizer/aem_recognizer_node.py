@@ -39,22 +39,14 @@ from aem_interfaces.srv import CaseBaseFile, Classify, ListCases, StoreCase
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from aem_recognizer.case_base import CaseBase, CaseBaseError, EmptyCaseBaseError
 from aem_recognizer.chain_code import A1, A4, Padding, as_padding, format_actions
+from khepera_sim.graph_qos import ACTION_QOS, STREAM_QOS
 from khepera_sim.ros_environment import spin_node
 
 NODE_NAME = 'aem_recognizer_node'
-
-# Every action counts, so the stream is reliable with room for a burst of a fast lock-step run.
-ACTION_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=100,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-RESULT_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 _PADDINGS = ', '.join(repr(p.value) for p in Padding)
 
@@ -107,7 +99,7 @@ class RecognizerNode(Node):
 
         self.create_subscription(ActionStep, 'action', self.action_callback, ACTION_QOS)
         self.create_subscription(
-            EpisodeResult, 'episode_result', self.episode_result_callback, RESULT_QOS)
+            EpisodeResult, 'episode_result', self.episode_result_callback, STREAM_QOS)
         self.create_service(StoreCase, 'store_case', self.store_case_callback)
         self.create_service(Classify, 'classify', self.classify_callback)
         self.create_service(ListCases, 'list_cases', self.list_cases_callback)

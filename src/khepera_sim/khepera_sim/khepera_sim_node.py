@@ -12,12 +12,12 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Illuminance, Range
 from visualization_msgs.msg import Marker, MarkerArray
 
 from khepera_sim.environment import Environment, EnvironmentFileError, load_environment
+from khepera_sim.graph_qos import LATCHED_QOS, STREAM_QOS
 from khepera_sim.ros_environment import check_start_parameters, spin_node
 from khepera_sim.simulator import SENSOR_COUNT, KheperaSim, Observation, SimParams
 
@@ -25,13 +25,6 @@ MODES = ("lockstep", "realtime")
 IR_FIELD_OF_VIEW = math.radians(15.0)
 TRACE_EVERY = 50  # steps between updates of the trace marker
 
-# Reliable in both modes: in lock-step a lost message would stall the loop, and on loopback
-# at the real-time rates used here nothing is gained by best effort.
-SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED_QOS = QoSProfile(
-    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
-)
 
 
 def stamp_of(nanoseconds: int) -> Time:
@@ -141,17 +134,17 @@ class KheperaSimNode(Node):
         check_start_parameters(self, self.parameters_callback)
 
         self._range_publishers = [
-            self.create_publisher(Range, f"ps{i}", SENSOR_QOS) for i in range(SENSOR_COUNT)
+            self.create_publisher(Range, f"ps{i}", STREAM_QOS) for i in range(SENSOR_COUNT)
         ]
         self._light_publishers = [
-            self.create_publisher(Illuminance, f"ls{i}", SENSOR_QOS) for i in range(SENSOR_COUNT)
+            self.create_publisher(Illuminance, f"ls{i}", STREAM_QOS) for i in range(SENSOR_COUNT)
         ]
-        self._odom_publisher = self.create_publisher(Odometry, "odom", SENSOR_QOS)
-        self._truth_publisher = self.create_publisher(Odometry, "ground_truth", SENSOR_QOS)
-        self._clock_publisher = self.create_publisher(Clock, "/clock", SENSOR_QOS)
+        self._odom_publisher = self.create_publisher(Odometry, "odom", STREAM_QOS)
+        self._truth_publisher = self.create_publisher(Odometry, "ground_truth", STREAM_QOS)
+        self._clock_publisher = self.create_publisher(Clock, "/clock", STREAM_QOS)
         self._markers_publisher = self.create_publisher(MarkerArray, "world_markers", LATCHED_QOS)
         self._trace_publisher = self.create_publisher(Marker, "trace", LATCHED_QOS)
-        self.create_subscription(Twist, "cmd_vel", self.cmd_vel_callback, COMMAND_QOS)
+        self.create_subscription(Twist, "cmd_vel", self.cmd_vel_callback, STREAM_QOS)
         self.create_service(ResetEpisode, "reset_episode", self.reset_episode_callback)
 
         self._sim_time_ns = 0
@@ -232,11 +225,7 @@ class KheperaSimNode(Node):
     def _reset(self, seed: int, episode: int) -> None:
         environment = self._pending_environment or self.sim.environment
         self._pending_environment = None
-        self.sim = (
-            KheperaSim(environment, self._sim_params())
-            if (self.sim.params != self._sim_params())
-            else self.sim
-        )
+        self.sim.params = self._sim_params()  # robot and noise changes apply from here
         self._command = Twist()
         observation = self.sim.reset(seed=seed, episode=episode, environment=environment)
         self._markers_publisher.publish(

@@ -110,9 +110,8 @@ class Observation:
     odom: tuple[float, float, float]  # encoder odometry, odom frame (start pose = origin)
 
 
-def action_twist(action: int, params: SimParams) -> tuple[float, float]:
-    """The (linear, angular) command that performs `action` in one control period."""
-    period = params.control_period
+def action_twist(action: int, period: float) -> tuple[float, float]:
+    """The (linear, angular) command that performs `action` in one control period (s)."""
     if action == A1:
         return STEP_DISTANCE / period, 0.0
     if action == A2:
@@ -153,7 +152,7 @@ class KheperaSim:
         self, seed: int = 0, episode: int = 0, environment: Environment | None = None
     ) -> Observation:
         """Start episode `episode` of `seed` at the environment's start pose."""
-        if environment is not None:
+        if environment is not None and environment is not self.environment:
             self._set_environment(environment)
         self.seed = seed
         self.episode = episode
@@ -179,7 +178,7 @@ class KheperaSim:
 
     def step(self, action: int) -> Observation:
         """Execute one discrete action A1..A4 (given as 1..4)."""
-        return self.step_twist(*action_twist(action, self.params))
+        return self.step_twist(*action_twist(action, self.params.control_period))
 
     def step_twist(
         self, linear: float, angular: float, duration: float | None = None
